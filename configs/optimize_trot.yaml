@@ -55,6 +55,11 @@ population:
   size: 8
   spread: 0.5
   shard: true
+  # truncation selection: every N iterations the worst fraction restarts from jittered
+  # copies of the best (null: never; e.g. select_every: 2, select_fraction: 0.25)
+  select_every: null
+  select_fraction: 0.25
+  select_jitter: 0.1
 
 evaluation:              # verification of the best gait on unseen seeds
   num_rollouts: 32

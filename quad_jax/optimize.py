@@ -96,6 +96,42 @@ def population_step(loss_fn, estimator, optimizer, theta, opt_state, key):
     return new_theta, new_opt, est
 
 
+def select_population(theta, opt_state, values, key, fraction: float, jitter: float):
+    """Truncation selection: the worst candidates restart from jittered copies of the best.
+
+    The ``k = int(P * fraction)`` candidates with the highest ``values`` (non-finite
+    values count as worst) take the ``theta`` and optimiser state of the ``k`` best,
+    plus Gaussian noise of std ``jitter`` on ``theta`` so the copies explore apart.
+
+    Args:
+      theta: population pytree with a leading candidate axis ``P``.
+      opt_state: the vmapped optimiser state (leading axis ``P`` on every array leaf).
+      values: ``(P,)`` losses that rank the candidates.
+      key: PRNG key of the jitter.
+      fraction: share of the population replaced, in (0, 1).
+      jitter: noise std in the unconstrained search space.
+
+    Returns:
+      ``(theta, opt_state)`` with the same structure and shapes.
+    """
+    size = values.shape[0]
+    k = int(size * fraction)
+    order = jnp.argsort(jnp.where(jnp.isfinite(values), values, jnp.inf))
+    source = jnp.arange(size).at[order[size - k:]].set(order[:k])
+    replaced = jnp.zeros(size, bool).at[order[size - k:]].set(True)
+    leaves, treedef = jax.tree.flatten(theta)
+    keys = jax.random.split(key, len(leaves))
+
+    def copy_and_jitter(x, leaf_key):
+        noise = jitter * jax.random.normal(leaf_key, x.shape, x.dtype)
+        mask = replaced.reshape((size,) + (1,) * (x.ndim - 1))
+        return x[source] + jnp.where(mask, noise, 0.0)
+
+    theta = jax.tree.unflatten(treedef, [copy_and_jitter(x, kk) for x, kk in zip(leaves, keys)])
+    opt_state = jax.tree.map(lambda x: x[source] if getattr(x, "ndim", 0) else x, opt_state)
+    return theta, opt_state
+
+
 def default_bounds(sim: Simulator, cfg: OptimizeConfig) -> SearchBounds:
     """Search bounds scaled to the robot, overridden by the config's bounds."""
     spec = sim.robot.spec
@@ -191,6 +227,9 @@ class GaitOptimizer:
         if cfg.population.shard and n_dev > 1 and cfg.population.size % n_dev == 0:
             self.mesh = parallel.batch_mesh()
         self._step = jax.jit(self._step_impl)
+        pop = cfg.population
+        self._select = jax.jit(lambda th, st, v, k: select_population(
+            th, st, v, k, pop.select_fraction, pop.select_jitter))
 
     def make_loss(self, num_models: int):
         """The training loss on gaits: ``loss(params, key)`` over ``num_models`` models."""
@@ -242,8 +281,14 @@ class GaitOptimizer:
             "alpha": float(np.mean(np.asarray(est.alpha))),
             **{f"term_{k}": float(np.asarray(v)[i_best]) for k, v in terms.items()},
         }
-        new = PopulationState(theta, opt_state, best_theta, best_value, state.iteration + 1,
-                              state.rollouts + self.rollouts_per_iteration)
+        every = self.cfg.population.select_every
+        if every is not None and (state.iteration + 1) % every == 0:
+            theta, opt_state = self._select(
+                theta, opt_state, est.value,
+                jax.random.fold_in(self.iteration_key(state.iteration), 1))
+        new = self._place(PopulationState(theta, opt_state, best_theta, best_value,
+                                          state.iteration + 1,
+                                          state.rollouts + self.rollouts_per_iteration))
         stats["rollouts"] = new.rollouts
         return new, stats
 

@@ -168,6 +168,21 @@ class PopulationSection(_Section):
     size: int = Field(8, ge=1, le=100000)
     spread: float = Field(0.5, ge=0.0)
     shard: bool = True
+    # Truncation selection between gradient steps (null: never): every `select_every`
+    # iterations the worst `select_fraction` of the candidates restart from copies of the
+    # best ones, jittered by `select_jitter` (std in the unconstrained search space).
+    select_every: int | None = Field(None, ge=1)
+    select_fraction: float = Field(0.25, gt=0.0, lt=1.0)
+    select_jitter: float = Field(0.1, ge=0.0)
+
+    @model_validator(mode="after")
+    def _selectable(self):
+        if self.select_every is not None and int(self.size * self.select_fraction) < 1:
+            raise ValueError(
+                f"population.select_fraction = {self.select_fraction} of population.size = "
+                f"{self.size} replaces no candidate; use size * select_fraction >= 1 or "
+                "select_every: null")
+        return self
 
 
 

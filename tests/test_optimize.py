@@ -8,11 +8,12 @@ import textwrap
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from quad_jax.config import ConfigError, load_gait_file
-from quad_jax.optimize import GaitOptimizer
+from quad_jax.optimize import GaitOptimizer, select_population
 from quad_jax.optimize_config import load_optimize_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,7 +24,7 @@ TINY = [
     "estimator.name=zeroth_order", "estimator.num_pairs=1", "estimator.sigma=0.2",
     "optimizer.learning_rate=0.3", "optimizer.schedule=constant", "optimizer.iterations=4",
     "initial_gait.step_time=0.5", "initial_gait.step_length=0.06", "objective.target_speed=0.6",
-    "checkpoint_every=2",
+    "checkpoint_every=2", "population.select_every=2", "population.select_fraction=0.5",
 ]
 
 
@@ -164,6 +165,8 @@ def test_bad_optimizer_configs_are_clear_errors(tmp_path, capsys):
     with pytest.raises(ConfigError, match=r"sim.remat.*'physics' or 'control'.*'always'"):
         load_optimize_config(None, ["sim.remat=always"])
     assert load_optimize_config(None, ["sim.remat=null"]).sim.remat is None
+    with pytest.raises(ConfigError, match=r"select_fraction = 0.1 of population.size = 8"):
+        load_optimize_config(None, ["population.select_every=5", "population.select_fraction=0.1"])
     with pytest.raises(ConfigError, match=r"search_space.optimise.*'cadence'"):
         load_optimize_config(None, ["search_space.optimise=[cadence]"])
     with pytest.raises(ConfigError, match="key=value"):
@@ -215,3 +218,20 @@ def test_penetration_is_an_optional_bounded_field():
     cfg = load_optimize_config(None, ["search_space.optimise=[penetration]",
                                       "search_space.bounds.penetration=[0.0, 0.02]"])
     assert cfg.search_space.bounds.penetration == [0.0, 0.02]
+
+
+def test_selection_restarts_the_worst_candidates_from_the_best():
+    theta = {"a": jnp.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]),
+             "b": jnp.array([10.0, 11.0, 12.0, 13.0])}
+    opt_state = ({"count": jnp.array([5, 6, 7, 8])}, jnp.array(0.5))  # one unbatched leaf
+    values = jnp.array([3.0, 1.0, jnp.nan, 2.0])  # best: 1, 3; worst: 2 (NaN), 0
+    key = jax.random.PRNGKey(0)
+    new, state = select_population(theta, opt_state, values, key, fraction=0.5, jitter=0.0)
+    # ranked 1, 3 | 0, 2: candidate 0 takes 1's place, candidate 2 takes 3's
+    np.testing.assert_array_equal(new["b"], [11.0, 11.0, 13.0, 13.0])
+    np.testing.assert_array_equal(new["a"][0], theta["a"][1])
+    np.testing.assert_array_equal(state[0]["count"], [6, 6, 8, 8])
+    assert float(state[1]) == 0.5
+    jittered, _ = select_population(theta, opt_state, values, key, fraction=0.5, jitter=0.1)
+    moved = np.abs(np.asarray(jittered["b"]) - np.asarray(new["b"])) > 0
+    np.testing.assert_array_equal(moved, [True, False, True, False])  # only the copies move
