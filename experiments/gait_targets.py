@@ -9,7 +9,8 @@ For one robot and commanded speed this script
   4. optionally optimises for higher speeds to find the top speed at which the
      gait still tracks within 5 % without a fall.
 
-Writes ``DIR/targets.json`` and prints a table.
+Writes ``DIR/targets.json`` (with where each gait's energy goes: joint x stance/swing x
+positive/negative work, on the nominal model) and prints a table.
 
 Usage:
     python experiments/gait_targets.py --robot planar --speed 1.0 --top-speeds 1.5,1.6 \
@@ -31,9 +32,12 @@ if str(ROOT) not in sys.path:
 
 
 def optimise_and_verify(cfg, grid: bool):
+    import jax
+
     from quad_jax import baselines
     from quad_jax.optimize import GaitOptimizer
     from quad_jax.run import select_best, verify_gaits
+    from quad_jax.sim import energy_breakdown
 
     t0 = time.perf_counter()
     opt = GaitOptimizer(cfg)
@@ -51,9 +55,16 @@ def optimise_and_verify(cfg, grid: bool):
                        "final_training_objective": g.best_value,
                        "gait": {k: float(getattr(g.best_params, k)) for k in
                                 ("step_time", "step_length", "step_height")}}
-    verification, _ = verify_gaits(cfg, opt, gaits)
+    verification, sim_eval = verify_gaits(cfg, opt, gaits)
+    nominal = jax.jit(sim_eval.rollout)
     for name, v in verification.items():
         out[name]["verification"] = v
+        # where the energy goes, on the nominal model without pushes
+        log, metrics = nominal(gaits[name])
+        parts = energy_breakdown(log, metrics, sim_eval, gaits[name])
+        out[name]["energy_breakdown_nominal"] = {
+            "cost_of_transport": float(metrics["cost_of_transport"]),
+            **{k: float(x) for k, x in parts.items()}}
     out["optimiser"]["gait"] = {k: float(getattr(best, k)) for k in
                                 ("step_time", "step_length", "step_height", "z_base", "duty")}
     return out
@@ -115,6 +126,12 @@ def main(argv=None) -> int:
               f"{100 * v['speed_error_fraction']:8.1f}% | {v['falls']:5d} | "
               f"{v['cost_of_transport']:6.3f}")
     print(f"CoT ratio optimiser / grid: {result['cot_ratio_optimiser_vs_grid']:.3f}")
+    print("energy breakdown, nominal model, share of CoT (joint phase: +work / -work):")
+    for name in ("optimiser", "grid"):
+        e = result["comparison"][name]["energy_breakdown_nominal"]
+        cells = [f"{k[:-9]} {e[k]:.3f}/{e[k[:-9] + '_negative']:.3f}"
+                 for k in e if k.endswith("_positive")]
+        print(f"{name:>10} | CoT {e['cost_of_transport']:.3f} | " + " | ".join(cells))
     for t in top:
         print(f"top speed try {t['commanded_speed']} m/s: v={t['mean_forward_velocity']:.3f}, "
               f"falls {t['falls']}, CoT {t['cost_of_transport']:.3f}")

@@ -424,6 +424,40 @@ def rollout_metrics(log: RolloutLog, sim: Simulator, params: GaitParams, base0) 
     }
 
 
+def energy_breakdown(log: RolloutLog, metrics: dict, sim: Simulator, params: GaitParams) -> dict:
+    """Where a rollout's cost of transport goes: joint x planned phase x sign of work.
+
+    Splits ``sum |tau qdot| dt / (m g d)`` (the ``cost_of_transport`` metric, same
+    warm-up and fall mask) by joint role within the legs (``hip``, ``knee``; 3-DOF legs
+    add ``abduction``), by the planner's stance/swing schedule, and into positive
+    (motor drives the joint) and negative (motor brakes it) work.
+
+    Args:
+      log, metrics: one rollout's output (:meth:`Simulator.rollout`).
+      sim, params: the simulator and gait that produced it.
+
+    Returns:
+      Dict ``{"<role>_<stance|swing>_<positive|negative>": CoT share}`` whose values
+      sum to ``metrics["cost_of_transport"]``.
+    """
+    dt = sim.control_dt
+    valid = log.valid.astype(log.tau.dtype) * (log.t > sim.config.warmup + 0.5 * dt)
+    scale = dt / (sim.total_mass * GRAVITY * jnp.maximum(jnp.abs(metrics["distance"]), 1e-2))
+    t_start = log.t - dt  # the command of a step was computed at its start
+    stance = jax.vmap(lambda t: gaits.in_stance(
+        gaits.leg_phases(t, params.step_time, params.offsets), params.duty))(t_start)
+    per_leg = sim.num_joints // gaits.NUM_LEGS
+    roles = ("hip", "knee") if per_leg == 2 else ("abduction", "hip", "knee")
+    power = (log.tau * log.qd).reshape(log.t.shape[0], gaits.NUM_LEGS, per_leg)
+    out = {}
+    for j, role in enumerate(roles):
+        for phase, mask in (("stance", stance), ("swing", ~stance)):
+            p = power[:, :, j] * mask * valid[:, None]
+            out[f"{role}_{phase}_positive"] = jnp.sum(jnp.maximum(p, 0.0)) * scale
+            out[f"{role}_{phase}_negative"] = jnp.sum(jnp.maximum(-p, 0.0)) * scale
+    return out
+
+
 METRIC_NAMES = (
     "mean_forward_velocity", "distance", "energy", "cost_of_transport", "base_height_error",
     "roll_rms", "pitch_rms", "foot_slip", "foot_clearance", "torque_saturation",

@@ -11,8 +11,8 @@ import pytest
 from quad_jax.randomize import DomainRanges, randomize_models
 from quad_jax.robot import load_robot
 from quad_jax.search_space import SearchSpace
-from quad_jax.sim import (METRIC_NAMES, SimConfig, Simulator, stand_still_gait,
-                          step_in_place_gait)
+from quad_jax.sim import (METRIC_NAMES, SimConfig, Simulator, energy_breakdown,
+                          stand_still_gait, step_in_place_gait)
 
 pytestmark = pytest.mark.slow
 BATCH = 4
@@ -66,6 +66,13 @@ def test_planar_stands_trots_and_steps_in_place(planar_sim, planar_batch):
     assert np.all(np.abs(np.asarray(log.tau)) <= limits + 1e-5)
     assert float(jnp.max(m["max_torque_fraction"])) <= 1.0 + 1e-6
     assert set(METRIC_NAMES) == set(m)
+    # the energy breakdown of the trot adds up to its cost of transport
+    one = lambda tree: jax.tree.map(lambda x: x[3], tree)  # noqa: E731
+    parts = energy_breakdown(one(log), one(m), sim, gaits[3])
+    assert len(parts) == 8 and all(float(v) >= 0.0 for v in parts.values())
+    assert sum(float(v) for v in parts.values()) == pytest.approx(
+        float(m["cost_of_transport"][3]), rel=1e-4)
+    assert float(parts["knee_stance_positive"]) > 0.0 and float(parts["hip_swing_positive"]) > 0.0
 
 
 def test_metrics_finite_for_random_valid_gaits(planar_sim, planar_batch):
