@@ -16,6 +16,7 @@ Usage:
     python experiments/gait_targets.py --robot planar --speed 1.0 --top-speeds 1.5,1.6 \
         --top-set randomization.num_models=4 --top-set objective.weights.fall=20 --out results/targets_planar
     python experiments/gait_targets.py --robot go1 --speed 0.8 --out results/targets_go1
+    python experiments/gait_targets.py --quick --out /tmp/targets
 """
 
 from __future__ import annotations
@@ -80,7 +81,14 @@ def main(argv=None) -> int:
     parser.add_argument("--top-set", action="append", default=[], metavar="KEY=VALUE",
                         help="extra overrides for the top-speed runs only")
     parser.add_argument("--out", default="results/targets")
+    parser.add_argument("--quick", action="store_true", help="tiny smoke run")
     args = parser.parse_args(argv)
+    if args.quick:
+        args.set = list(args.set) + [
+            "sim.duration=0.4", "sim.warmup=0.1", "population.size=2",
+            "randomization.num_models=1", "estimator.name=zeroth_order", "estimator.num_pairs=1",
+            "optimizer.iterations=2", "evaluation.num_rollouts=2", "evaluation.seconds=0.6",
+            "evaluation.selection_models=1", "evaluation.native=false"]
 
     from quad_jax.cache import enable_compilation_cache
     from quad_jax.optimize_config import load_optimize_config

@@ -1,0 +1,64 @@
+"""experiments/compare_optimisers.py: the rollouts-to-CMA-ES summary and a --quick run."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def compare_script():
+    spec = importlib.util.spec_from_file_location(
+        "compare_optimisers", ROOT / "experiments" / "compare_optimisers.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    yield module
+    sys.modules.pop(spec.name, None)
+
+
+def _run(seed, curve, score):
+    return {"seed": seed, "curve": curve, "held_out": {
+        "score": score, "mean_forward_velocity": 1.0, "cost_of_transport": 0.5}, "wall_s": 1.0}
+
+
+def test_summary_counts_rollouts_until_the_cmaes_final_score(compare_script):
+    results = {
+        "cmaes": [_run(0, [(32, 1.0), (64, 0.6)], 0.7), _run(1, [(32, 0.9), (64, 0.4)], 0.5)],
+        # reaches the CMA-ES median final (0.5) at 16 and 48 rollouts: median 32 = 0.5x 64
+        "first_order": [_run(0, [(16, 0.45), (32, 0.4)], 0.6),
+                        _run(1, [(16, 0.8), (48, 0.5)], 0.8)],
+        "zeroth_order": [_run(0, [(64, 0.9)], 1.0), _run(1, [(64, 0.7)], 0.9)],
+    }
+    table = compare_script.summarize(results)
+    assert table["first_order"]["rollouts_to_cmaes_final"] == 32
+    assert table["first_order"]["rollouts_ratio_vs_cmaes"] == pytest.approx(0.5)
+    assert table["zeroth_order"]["rollouts_to_cmaes_final"] == float("inf")
+    assert table["cmaes"]["held_out_median"] == pytest.approx(0.6)
+    assert (table["cmaes"]["held_out_min"], table["cmaes"]["held_out_max"]) == (0.5, 0.7)
+
+
+@pytest.mark.slow
+def test_compare_optimisers_quick(compare_script, tmp_path):
+    methods = ["zeroth_order", "cmaes", "random", "grid", "default"]
+    assert compare_script.main(["--quick", "--methods", ",".join(methods),
+                                "--out", str(tmp_path)]) == 0
+    record = json.loads((tmp_path / "results.json").read_text())
+    assert set(record["results"]) == set(methods)
+    for method, runs in record["results"].items():
+        (run,) = runs  # --quick: one seed
+        assert 0 < run["curve"][-1][0] <= record["budget"], method
+        assert np.isfinite(run["held_out"]["score"]), method
+        values = [v for _, v in run["curve"]]
+        assert values == sorted(values, reverse=True), method  # best-so-far never worsens
+    summary = record["summary"]
+    assert "rollouts_to_cmaes_final" in summary["zeroth_order"]
+    # the tutorial's defaults barely move: every search beats them on held-out models
+    assert all(summary[m]["held_out_median"] < summary["default"]["held_out_median"]
+               for m in methods if m != "default")
+    assert (tmp_path / "compare_optimisers.png").stat().st_size > 0

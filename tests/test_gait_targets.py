@@ -1,0 +1,33 @@
+"""experiments/gait_targets.py --quick: optimiser vs grid, verification and energy breakdown."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_gait_targets_quick(tmp_path, monkeypatch):
+    spec = importlib.util.spec_from_file_location(
+        "gait_targets", ROOT / "experiments" / "gait_targets.py")
+    module = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, module)
+    spec.loader.exec_module(module)
+    assert module.main(["--quick", "--out", str(tmp_path)]) == 0
+    record = json.loads((tmp_path / "targets.json").read_text())
+    comparison = record["comparison"]
+    assert comparison["grid"]["rollouts"] <= comparison["optimiser"]["rollouts"]
+    for name in ("optimiser", "grid"):
+        v = comparison[name]["verification"]
+        assert v["num_rollouts"] == 2 and v["falls"] in (0, 1, 2)
+        energy = comparison[name]["energy_breakdown_nominal"]
+        parts = sum(x for k, x in energy.items() if k != "cost_of_transport")
+        assert parts == pytest.approx(energy["cost_of_transport"], rel=1e-4)
+    ratio = comparison["optimiser"]["verification"]["cost_of_transport"] / comparison["grid"][
+        "verification"]["cost_of_transport"]
+    assert record["cot_ratio_optimiser_vs_grid"] == pytest.approx(ratio)
+    assert record["targets"]["cot_at_most_0.7x_grid"] == (ratio <= 0.7)
