@@ -18,7 +18,9 @@ JAX settings:
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 from pathlib import Path
 
 import jax
@@ -37,3 +39,18 @@ def shared_dir() -> Path | None:
     """The team's shared folder (``<workspace>/shared``) next to the checkout, or None."""
     path = Path(__file__).resolve().parents[2] / "shared"
     return path if path.is_dir() else None
+
+
+@pytest.fixture
+def load_experiment(monkeypatch):
+    """``load_experiment("name")`` imports ``experiments/name.py`` as module ``name``."""
+
+    def load(name: str):
+        path = Path(__file__).resolve().parents[1] / "experiments" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        monkeypatch.setitem(sys.modules, name, module)  # dataclasses look the module up
+        spec.loader.exec_module(module)
+        return module
+
+    return load

@@ -1,25 +1,15 @@
 """experiments/compare_optimisers.py: the rollouts-to-CMA-ES summary and a --quick run."""
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def compare_script():
-    spec = importlib.util.spec_from_file_location(
-        "compare_optimisers", ROOT / "experiments" / "compare_optimisers.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    yield module
-    sys.modules.pop(spec.name, None)
+@pytest.fixture
+def compare_script(load_experiment):
+    return load_experiment("compare_optimisers")
 
 
 def _run(seed, curve, score):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import io
 import json
 import subprocess
@@ -163,12 +162,8 @@ def test_plot_swing_curves(tmp_path):
 # --- benchmark smoke run ----------------------------------------------------
 
 
-def test_bench_kinematics_quick(tmp_path, capsys, monkeypatch):
-    spec = importlib.util.spec_from_file_location(
-        "bench_kinematics", ROOT / "experiments" / "bench_kinematics.py")
-    bench = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, bench)  # dataclasses look the module up
-    spec.loader.exec_module(bench)
+def test_bench_kinematics_quick(tmp_path, capsys, load_experiment):
+    bench = load_experiment("bench_kinematics")
     out = tmp_path / "bench.json"
     assert bench.main(["--quick", "--out", str(out)]) == 0
     record = json.loads(out.read_text())

@@ -1,22 +1,13 @@
 """experiments/gait_targets.py --quick: optimiser vs grid, verification and energy breakdown."""
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 @pytest.mark.slow
-def test_gait_targets_quick(tmp_path, monkeypatch):
-    spec = importlib.util.spec_from_file_location(
-        "gait_targets", ROOT / "experiments" / "gait_targets.py")
-    module = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, module)
-    spec.loader.exec_module(module)
+def test_gait_targets_quick(tmp_path, load_experiment):
+    module = load_experiment("gait_targets")
     assert module.main(["--quick", "--out", str(tmp_path)]) == 0
     record = json.loads((tmp_path / "targets.json").read_text())
     comparison = record["comparison"]

@@ -1,27 +1,17 @@
 """experiments/gradient_agreement.py: its estimators agree on a smooth loss; --quick runs."""
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def agreement_script():
-    spec = importlib.util.spec_from_file_location(
-        "gradient_agreement", ROOT / "experiments" / "gradient_agreement.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    yield module
-    sys.modules.pop(spec.name, None)
+@pytest.fixture
+def agreement_script(load_experiment):
+    return load_experiment("gradient_agreement")
 
 
 def test_first_and_zeroth_order_agree_on_a_smooth_loss(agreement_script):
