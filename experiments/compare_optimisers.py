@@ -11,7 +11,7 @@ rollouts, held-out score, speed, CoT; medians and spreads) and
 ``DIR/compare_optimisers.png``.
 
 Usage:
-    python experiments/compare_optimisers.py --out results/compare [--seeds 3] [--budget 960]
+    python experiments/compare_optimisers.py --out results/compare [--seeds 3] [--first-seed 0] [--budget 960]
     python experiments/compare_optimisers.py --quick --out /tmp/cmp
 """
 
@@ -33,8 +33,8 @@ GRADIENT_METHODS = ("first_order", "zeroth_order", "hybrid")
 ALL_METHODS = GRADIENT_METHODS + ("cmaes", "random", "grid", "default")
 
 
-def run_method(method: str, cfg, budget: int, seed: int) -> dict:
-    """Run one method with ``budget`` rollouts; returns its curve and best gait."""
+def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 16) -> dict:
+    """Run one method with ``budget`` rollouts; returns its curve, best gait and every new best."""
     from quad_jax import baselines, estimators
     from quad_jax.optimize import GaitOptimizer, with_iterations
 
@@ -47,23 +47,49 @@ def run_method(method: str, cfg, budget: int, seed: int) -> dict:
                     * estimators.rollouts_per_estimate(method, est.num_pairs))
         cfg = with_iterations(cfg, max(1, budget // per_iter))
         opt = GaitOptimizer(cfg)
-        state, history = opt.run()
-        curve = [(h["rollouts"], h["best_value"]) for h in history]
+        state, curve, improvements = opt.init_state(), [], []
+        while state.iteration < cfg.optimizer.iterations:
+            previous = state.best_value
+            state, stats = opt.step(state)
+            curve.append((stats["rollouts"], stats["best_value"]))
+            if state.best_value < previous:
+                improvements.append((state.rollouts, opt.params_of(state.best_theta)))
         best = opt.params_of(state.best_theta)
         best_value = state.best_value
     else:
         opt = GaitOptimizer(cfg)
         if method == "cmaes":
-            r = baselines.cmaes(opt, budget, population=cfg.population.size * 2, seed=seed)
+            r = baselines.cmaes(opt, budget, population=baseline_batch, seed=seed)
         elif method == "random":
-            r = baselines.random_search(opt, budget, batch=cfg.population.size * 2, seed=seed)
+            r = baselines.random_search(opt, budget, batch=baseline_batch, seed=seed)
         elif method == "grid":
             r = baselines.grid_search(opt, budget)
         else:
             r = baselines.default_gait(opt)
-        curve, best, best_value = r.curve, r.best_params, r.best_value
+        curve, best, best_value, improvements = r.curve, r.best_params, r.best_value, r.improvements
     return {"opt": opt, "curve": curve, "best": best, "train_value": best_value,
-            "wall_s": time.perf_counter() - t0}
+            "improvements": list(improvements), "wall_s": time.perf_counter() - t0}
+
+
+def held_out_curve(opt, improvements: list, num_models: int, seed: int, chunk: int = 8) -> list:
+    """Held-out score of the best-so-far gait each time it changed: ``[(rollouts, score)]``.
+
+    Training values are minima over noisy draws (a method that scores more or noisier
+    candidates gets luckier minima); re-scoring every best-so-far gait on the same
+    held-out models as :func:`held_out_score` makes the curves of all methods comparable.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    loss = opt.make_loss(num_models)
+    score = jax.jit(jax.vmap(lambda p, key: loss(p, key)[0], in_axes=(0, None)))
+    key, out = jax.random.PRNGKey(seed), []
+    for start in range(0, len(improvements), chunk):
+        sub = improvements[start:start + chunk]
+        gaits = [g for _, g in sub] + [sub[-1][1]] * (chunk - len(sub))  # one shape: one compile
+        values = np.asarray(score(jax.tree.map(lambda *x: jnp.stack(x), *gaits), key))
+        out += [(n, float(v)) for (n, _), v in zip(sub, values)]
+    return out
 
 
 def held_out_score(opt, params, num_models: int, seed: int) -> dict:
@@ -94,19 +120,32 @@ def summarize(results: dict) -> dict:
             "rollouts_median": float(np.median([r["curve"][-1][0] for r in runs])),
         }
     if "cmaes" in results:
-        target = np.median([r["curve"][-1][1] for r in results["cmaes"]])
+        cma_used = np.median([r["curve"][-1][0] for r in results["cmaes"]])
+        targets = {"": np.median([r["curve"][-1][1] for r in results["cmaes"]]),
+                   "_held_out": np.median([r["held_out"]["score"] for r in results["cmaes"]])}
         for method in GRADIENT_METHODS:
             if method not in results:
                 continue
-            needed = []
-            for r in results[method]:
-                hit = [n for n, v in r["curve"] if v <= target]
-                needed.append(hit[0] if hit else float("inf"))
-            cma_used = np.median([r["curve"][-1][0] for r in results["cmaes"]])
-            med = float(np.median(needed))
-            table[method]["rollouts_to_cmaes_final"] = med
-            table[method]["rollouts_ratio_vs_cmaes"] = med / cma_used
+            for suffix, target in targets.items():
+                curve_key = "held_out_curve" if suffix else "curve"
+                needed = [_first_reaching(r[curve_key], target) for r in results[method]]
+                med = float(np.median(needed))
+                table[method][f"rollouts_to_cmaes_final{suffix}"] = med
+                table[method][f"rollouts_ratio_vs_cmaes{suffix}"] = med / cma_used
     return table
+
+
+def _first_reaching(curve: list, target: float) -> float:
+    """Rollouts at which a ``[(rollouts, score)]`` curve first reaches ``target`` (inf: never)."""
+    hit = [n for n, v in curve if v <= target]
+    return hit[0] if hit else float("inf")
+
+
+def _step_values(curve: list, grid) -> np.ndarray:
+    """A ``[(rollouts, score)]`` step curve read at ``grid`` (NaN before its first point)."""
+    n, v = np.array(curve, dtype=float).T
+    idx = np.searchsorted(n, grid, side="right") - 1
+    return np.where(idx >= 0, v[np.maximum(idx, 0)], np.nan)
 
 
 def plot(results: dict, path: Path) -> Path:
@@ -115,25 +154,28 @@ def plot(results: dict, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 5))
-    for method, runs in results.items():
-        grid = np.unique(np.concatenate([[n for n, _ in r["curve"]] for r in runs]))
-        vals = []
-        for r in runs:
-            n, v = np.array(r["curve"], dtype=float).T
-            vals.append(np.interp(grid, n, np.minimum.accumulate(v), left=np.nan))
-        vals = np.array(vals)
-        med = np.nanmedian(vals, axis=0)
-        line, = ax.plot(grid, med, label=method, marker="o" if len(grid) == 1 else None)
-        if len(runs) > 1:
-            ax.fill_between(grid, np.nanmin(vals, 0), np.nanmax(vals, 0), alpha=0.15,
-                            color=line.get_color())
-    ax.set_xlabel("rollouts")
-    ax.set_ylabel("best training objective (lower is better)")
-    ax.set_yscale("log")
-    ax.set_title("Best objective vs rollouts (median over seeds, band: min-max)")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
+    fig, axes = plt.subplots(1, 2, figsize=(14, 5), sharey=True)
+    panels = (("curve", "best training objective", "training (min over noisy draws)"),
+              ("held_out_curve", "held-out objective of the best-so-far gait", "held-out"))
+    for ax, (key, ylabel, title) in zip(axes, panels):
+        for method, runs in results.items():
+            runs = [r for r in runs if r.get(key)]
+            if not runs:
+                continue
+            grid = np.unique(np.concatenate([[n for n, _ in r[key]] for r in runs]))
+            vals = np.array([_step_values(r[key], grid) for r in runs])
+            med = np.nanmedian(vals, axis=0)
+            line, = ax.plot(grid, med, label=method, drawstyle="steps-post",
+                            marker="o" if len(grid) == 1 else None)
+            if len(runs) > 1:
+                ax.fill_between(grid, np.nanmin(vals, 0), np.nanmax(vals, 0), alpha=0.15,
+                                color=line.get_color(), step="post")
+        ax.set_xlabel("rollouts")
+        ax.set_ylabel(ylabel)
+        ax.set_yscale("log")
+        ax.set_title(f"{title}: median over seeds, band min-max")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -146,9 +188,14 @@ def main(argv=None) -> int:
     parser.add_argument("--config", default=None, help="optimiser YAML (default: built-in)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="seeds run are first-seed .. first-seed + seeds - 1 (keep the seeds "
+                             "used to tune settings apart from those that report them)")
     parser.add_argument("--budget", type=int, default=960, help="rollouts per method and seed")
     parser.add_argument("--methods", default=",".join(ALL_METHODS))
     parser.add_argument("--held-out-models", type=int, default=8)
+    parser.add_argument("--baseline-batch", type=int, default=16,
+                        help="candidates per generation of CMA-ES and per batch of random search")
     parser.add_argument("--quick", action="store_true", help="tiny smoke run")
     args = parser.parse_args(argv)
 
@@ -160,7 +207,7 @@ def main(argv=None) -> int:
     if args.quick:
         overrides += ["sim.duration=0.4", "sim.warmup=0.1", "population.size=2",
                       "randomization.num_models=1", "estimator.num_pairs=1"]
-        args.seeds, args.budget, args.held_out_models = 1, 12, 1
+        args.seeds, args.budget, args.held_out_models, args.baseline_batch = 1, 12, 1, 4
     cfg = load_optimize_config(args.config, overrides)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     unknown = sorted(set(methods) - set(ALL_METHODS))
@@ -169,11 +216,14 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {m: [] for m in methods}
-    for seed in range(args.seeds):
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
         for method in methods:
-            r = run_method(method, cfg, args.budget, seed)
+            r = run_method(method, cfg, args.budget, seed, args.baseline_batch)
             held = held_out_score(r["opt"], r["best"], args.held_out_models, 10_000 + seed)
+            held_curve = held_out_curve(r["opt"], r["improvements"], args.held_out_models,
+                                        10_000 + seed)
             results[method].append({"seed": seed, "curve": r["curve"],
+                                    "held_out_curve": held_curve,
                                     "train_value": r["train_value"], "held_out": held,
                                     "wall_s": r["wall_s"]})
             print(f"seed {seed} {method:>12}: held-out {held['score']:.4f} "
@@ -181,13 +231,16 @@ def main(argv=None) -> int:
                   f"rollouts={r['curve'][-1][0]} ({r['wall_s']:.0f} s)", flush=True)
     table = summarize(results)
     print(f"\n{'method':>12} | {'held-out median':>15} | {'min':>7} | {'max':>7} | "
-          f"{'v':>5} | {'CoT':>5} | {'rollouts':>8} | {'to CMA-ES':>9}")
+          f"{'v':>5} | {'CoT':>5} | {'rollouts':>8} | {'to CMA-ES':>9} | {'held-out':>8}")
     for m, row in table.items():
         ratio = row.get("rollouts_ratio_vs_cmaes")
+        ratio_h = row.get("rollouts_ratio_vs_cmaes_held_out")
         print(f"{m:>12} | {row['held_out_median']:15.4f} | {row['held_out_min']:7.4f} | "
               f"{row['held_out_max']:7.4f} | {row['speed_median']:5.2f} | {row['cot_median']:5.2f} | "
-              f"{row['rollouts_median']:8.0f} | {'' if ratio is None else f'{ratio:9.2f}'}")
+              f"{row['rollouts_median']:8.0f} | {'' if ratio is None else f'{ratio:9.2f}'} | "
+              f"{'' if ratio_h is None else f'{ratio_h:8.2f}'}")
     payload = {"config": cfg.model_dump(), "budget": args.budget, "seeds": args.seeds,
+               "first_seed": args.first_seed,
                "results": results, "summary": table}
     (out / "results.json").write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
     plot(results, out / "compare_optimisers.png")

@@ -24,12 +24,13 @@ BASELINES = ("cmaes", "random", "grid", "default")
 
 
 class BaselineResult(NamedTuple):
-    """Best gait found and the curve of (rollouts used, best score so far)."""
+    """Best gait found, the curve of (rollouts used, best score so far) and every new best."""
 
     name: str
     best_params: GaitParams
     best_value: float
     curve: list  # [(rollouts, best_value)]
+    improvements: tuple = ()  # ((rollouts, GaitParams), ...): the best gait each time it changed
 
 
 def _population_loss(opt: GaitOptimizer):
@@ -50,7 +51,7 @@ def cmaes(opt: GaitOptimizer, budget: int, population: int = 16, sigma: float = 
     state = strategy.init(k_init, flat0, params)
     score = _population_loss(opt)
     per_gen = population * opt.cfg.randomization.num_models
-    best_value, best_flat, used, curve = math.inf, flat0, 0, []
+    best_value, best_flat, used, curve, improved = math.inf, flat0, 0, [], []
     for gen in range(max(1, budget // per_gen)):
         k_ask, k_tell = jax.random.split(jax.random.fold_in(key, gen))
         x, state = strategy.ask(k_ask, state, params)
@@ -61,8 +62,9 @@ def cmaes(opt: GaitOptimizer, budget: int, population: int = 16, sigma: float = 
         i = int(jnp.argmin(fitness))
         if float(fitness[i]) < best_value:
             best_value, best_flat = float(fitness[i]), x[i]
+            improved.append((used, opt.params_of(unravel(best_flat))))
         curve.append((used, best_value))
-    return BaselineResult("cmaes", opt.params_of(unravel(best_flat)), best_value, curve)
+    return BaselineResult("cmaes", opt.params_of(unravel(best_flat)), best_value, curve, improved)
 
 
 def random_search(opt: GaitOptimizer, budget: int, batch: int = 16, spread: float = 1.5,
@@ -71,7 +73,7 @@ def random_search(opt: GaitOptimizer, budget: int, batch: int = 16, spread: floa
     score = _population_loss(opt)
     per_batch = batch * opt.cfg.randomization.num_models
     key = jax.random.PRNGKey(seed)
-    best_value, best_theta, used, curve = math.inf, None, 0, []
+    best_value, best_theta, used, curve, improved = math.inf, None, 0, [], []
     for i in range(max(1, budget // per_batch)):
         # Candidate 0 of each draw is the start gait itself: keep it in the first batch only.
         pop = opt.space.initial_population(jax.random.fold_in(key, i), batch + 1, spread)
@@ -82,8 +84,9 @@ def random_search(opt: GaitOptimizer, budget: int, batch: int = 16, spread: floa
         j = int(np.argmin(values))
         if values[j] < best_value:
             best_value, best_theta = float(values[j]), jax.tree.map(lambda x: x[j], pop)
+            improved.append((used, opt.params_of(best_theta)))
         curve.append((used, best_value))
-    return BaselineResult("random", opt.params_of(best_theta), best_value, curve)
+    return BaselineResult("random", opt.params_of(best_theta), best_value, curve, improved)
 
 
 def grid_points(opt: GaitOptimizer, per_axis: int) -> list:
@@ -108,7 +111,7 @@ def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64) -> BaselineRes
     loss = opt.make_loss(k)
     score = jax.jit(jax.vmap(lambda p, key: loss(p, key)[0], in_axes=(0, None)))
     key = opt.iteration_key(0)  # one set of models for the whole grid (common random numbers)
-    best_value, best_params, used, curve = math.inf, base, 0, []
+    best_value, best_params, used, curve, improved = math.inf, base, 0, [], []
     for start in range(0, len(points), chunk):
         sub = points[start:start + chunk]
         sub = sub + [sub[-1]] * (chunk - len(sub))  # fixed batch shape: one compile
@@ -124,8 +127,9 @@ def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64) -> BaselineRes
         if values[j] < best_value:
             best_value = float(values[j])
             best_params = jax.tree.map(lambda x: x[j], batch)
+            improved.append((used, best_params))
         curve.append((used, best_value))
-    return BaselineResult("grid", best_params, best_value, curve)
+    return BaselineResult("grid", best_params, best_value, curve, improved)
 
 
 def default_gait(opt: GaitOptimizer, tutorial: bool = True) -> BaselineResult:
@@ -134,4 +138,5 @@ def default_gait(opt: GaitOptimizer, tutorial: bool = True) -> BaselineResult:
         if tutorial else opt.start_gait
     loss = opt.make_loss(opt.cfg.randomization.num_models)
     value = float(jax.jit(lambda p: loss(p, opt.iteration_key(0))[0])(params))
-    return BaselineResult("default", params, value, [(opt.cfg.randomization.num_models, value)])
+    n = opt.cfg.randomization.num_models
+    return BaselineResult("default", params, value, [(n, value)], [(n, params)])

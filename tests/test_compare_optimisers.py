@@ -12,25 +12,35 @@ def compare_script(load_experiment):
     return load_experiment("compare_optimisers")
 
 
-def _run(seed, curve, score):
-    return {"seed": seed, "curve": curve, "held_out": {
-        "score": score, "mean_forward_velocity": 1.0, "cost_of_transport": 0.5}, "wall_s": 1.0}
+def _run(seed, curve, score, held_out_curve=None):
+    return {"seed": seed, "curve": curve, "held_out_curve": held_out_curve or [(curve[-1][0], score)],
+            "held_out": {"score": score, "mean_forward_velocity": 1.0, "cost_of_transport": 0.5},
+            "wall_s": 1.0}
 
 
 def test_summary_counts_rollouts_until_the_cmaes_final_score(compare_script):
     results = {
         "cmaes": [_run(0, [(32, 1.0), (64, 0.6)], 0.7), _run(1, [(32, 0.9), (64, 0.4)], 0.5)],
         # reaches the CMA-ES median final (0.5) at 16 and 48 rollouts: median 32 = 0.5x 64
-        "first_order": [_run(0, [(16, 0.45), (32, 0.4)], 0.6),
-                        _run(1, [(16, 0.8), (48, 0.5)], 0.8)],
+        # held out (CMA-ES median final 0.6): at 32 and never -> median inf
+        "first_order": [_run(0, [(16, 0.45), (32, 0.4)], 0.6, [(16, 0.9), (32, 0.6)]),
+                        _run(1, [(16, 0.8), (48, 0.5)], 0.8, [(16, 0.7), (48, 0.8)])],
         "zeroth_order": [_run(0, [(64, 0.9)], 1.0), _run(1, [(64, 0.7)], 0.9)],
     }
     table = compare_script.summarize(results)
     assert table["first_order"]["rollouts_to_cmaes_final"] == 32
     assert table["first_order"]["rollouts_ratio_vs_cmaes"] == pytest.approx(0.5)
     assert table["zeroth_order"]["rollouts_to_cmaes_final"] == float("inf")
+    assert table["first_order"]["rollouts_to_cmaes_final_held_out"] == float("inf")
+    assert table["zeroth_order"]["rollouts_ratio_vs_cmaes_held_out"] == float("inf")
     assert table["cmaes"]["held_out_median"] == pytest.approx(0.6)
     assert (table["cmaes"]["held_out_min"], table["cmaes"]["held_out_max"]) == (0.5, 0.7)
+
+
+def test_step_values_read_the_latest_point(compare_script):
+    curve = [(16, 0.9), (48, 0.5)]
+    got = compare_script._step_values(curve, np.array([8, 16, 40, 48, 64]))
+    np.testing.assert_allclose(got, [np.nan, 0.9, 0.9, 0.5, 0.5])
 
 
 @pytest.mark.slow
@@ -46,6 +56,8 @@ def test_compare_optimisers_quick(compare_script, tmp_path):
         assert np.isfinite(run["held_out"]["score"]), method
         values = [v for _, v in run["curve"]]
         assert values == sorted(values, reverse=True), method  # best-so-far never worsens
+        # the last best-so-far gait re-scored on the held-out models is the final score
+        assert run["held_out_curve"][-1][1] == pytest.approx(run["held_out"]["score"], rel=1e-4)
     summary = record["summary"]
     assert "rollouts_to_cmaes_final" in summary["zeroth_order"]
     # the tutorial's defaults barely move: every search beats them on held-out models
