@@ -32,7 +32,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 
-def optimise_and_verify(cfg, grid: bool):
+def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
     import jax
 
     from quad_jax import baselines
@@ -50,10 +50,11 @@ def optimise_and_verify(cfg, grid: bool):
                          "final_training_objective": state.best_value}}
     if grid:
         t0 = time.perf_counter()
-        g = baselines.grid_search(opt, state.rollouts)
+        g = baselines.grid_search(opt, state.rollouts, num_models=grid_models)
         gaits["grid"] = g.best_params
         out["grid"] = {"rollouts": g.curve[-1][0], "wall_s": time.perf_counter() - t0,
                        "final_training_objective": g.best_value,
+                       "num_models": grid_models or cfg.randomization.num_models,
                        "gait": {k: float(getattr(g.best_params, k)) for k in
                                 ("step_time", "step_length", "step_height")}}
     verification, sim_eval = verify_gaits(cfg, opt, gaits)
@@ -80,6 +81,8 @@ def main(argv=None) -> int:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--top-set", action="append", default=[], metavar="KEY=VALUE",
                         help="extra overrides for the top-speed runs only")
+    parser.add_argument("--grid-models", type=int, default=2,
+                        help="randomised models per grid point (the grid's own setting; default 2)")
     parser.add_argument("--out", default="results/targets")
     parser.add_argument("--quick", action="store_true", help="tiny smoke run")
     args = parser.parse_args(argv)
@@ -89,6 +92,7 @@ def main(argv=None) -> int:
             "randomization.num_models=1", "estimator.name=zeroth_order", "estimator.num_pairs=1",
             "optimizer.iterations=2", "evaluation.num_rollouts=2", "evaluation.seconds=0.6",
             "evaluation.selection_models=1", "evaluation.native=false"]
+        args.grid_models = 1
 
     from quad_jax.cache import enable_compilation_cache
     from quad_jax.optimize_config import load_optimize_config
@@ -99,7 +103,7 @@ def main(argv=None) -> int:
     base = list(args.set) + [f"robot={args.robot}"]
     cfg = load_optimize_config(args.config, base + [f"objective.target_speed={args.speed}"])
     result = {"robot": args.robot, "commanded_speed": args.speed, "config": cfg.model_dump()}
-    result["comparison"] = optimise_and_verify(cfg, grid=True)
+    result["comparison"] = optimise_and_verify(cfg, grid=True, grid_models=args.grid_models)
     opt_v = result["comparison"]["optimiser"]["verification"]
     grid_v = result["comparison"]["grid"]["verification"]
     result["cot_ratio_optimiser_vs_grid"] = opt_v["cost_of_transport"] / grid_v["cost_of_transport"]

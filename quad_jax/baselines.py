@@ -98,13 +98,17 @@ def grid_points(opt: GaitOptimizer, per_axis: int) -> list:
     return list(itertools.product(*axes))
 
 
-def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64) -> BaselineResult:
+def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64,
+                num_models: int | None = None) -> BaselineResult:
     """Grid over (period, step length, step height); other fields stay at the start gait.
 
     The grid has ``floor(cbrt(budget / num_models))`` points per axis; the
-    start gait's Bezier swing, duty and body height are kept.
+    start gait's Bezier swing, duty and body height are kept. Every point is scored
+    on the same ``num_models`` randomised models (default: the config's
+    ``randomization.num_models``); with one model the grid picks a gait tuned to
+    that one draw, so fewer points on more models can be the stronger baseline.
     """
-    k = opt.cfg.randomization.num_models
+    k = num_models or opt.cfg.randomization.num_models
     per_axis = max(2, int(math.floor((budget / k) ** (1 / 3) + 1e-9)))
     points = grid_points(opt, per_axis)
     base = opt.start_gait

@@ -235,3 +235,16 @@ def test_selection_restarts_the_worst_candidates_from_the_best():
     jittered, _ = select_population(theta, opt_state, values, key, fraction=0.5, jitter=0.1)
     moved = np.abs(np.asarray(jittered["b"]) - np.asarray(new["b"])) > 0
     np.testing.assert_array_equal(moved, [True, False, True, False])  # only the copies move
+
+
+@pytest.mark.slow
+def test_grid_search_scores_every_point_on_its_own_number_of_models(tiny_run):
+    from quad_jax import baselines
+
+    opt, _, _ = tiny_run  # the config draws 1 model; the grid asks for 2
+    result = baselines.grid_search(opt, budget=16, chunk=8, num_models=2)
+    assert result.curve[-1][0] == 2**3 * 2  # 2 points per axis x 2 models
+    assert result.improvements, "the first chunk always sets a best gait"
+    last_rollouts, last_best = result.improvements[-1]
+    assert last_rollouts <= 16
+    assert float(last_best.step_time) == float(result.best_params.step_time)
