@@ -30,7 +30,7 @@ objective:
             slip: 0.5, torque_saturation: 2.0, fall: 5.0, drift: 1.0}
 
 randomization:           # expected cost over this many randomised models per iteration
-  num_models: 2
+  num_models: 1          # 1 model x 16 candidates beat 2 x 8 at the same rollouts (README)
   friction: [0.7, 1.1]
   mass_scale: [0.95, 1.05]
   payload: [0.0, 1.0]
@@ -52,12 +52,12 @@ optimizer:
   iterations: 40
 
 population:
-  size: 8
+  size: 16
   spread: 0.5
   shard: true
-  # truncation selection: every N iterations the worst fraction restarts from jittered
-  # copies of the best (null: never; e.g. select_every: 2, select_fraction: 0.25)
-  select_every: null
+  # truncation selection: every N iterations the worst fraction (at least one candidate)
+  # restarts from jittered copies of the best (null: never)
+  select_every: 2
   select_fraction: 0.25
   select_jitter: 0.1
 

@@ -33,7 +33,8 @@ GRADIENT_METHODS = ("first_order", "zeroth_order", "hybrid")
 ALL_METHODS = GRADIENT_METHODS + ("cmaes", "random", "grid", "default")
 
 
-def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 16) -> dict:
+def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 16,
+               grid_models: int | None = None) -> dict:
     """Run one method with ``budget`` rollouts; returns its curve, best gait and every new best."""
     from quad_jax import baselines, estimators
     from quad_jax.optimize import GaitOptimizer, with_iterations
@@ -63,7 +64,7 @@ def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 1
         elif method == "random":
             r = baselines.random_search(opt, budget, batch=baseline_batch, seed=seed)
         elif method == "grid":
-            r = baselines.grid_search(opt, budget)
+            r = baselines.grid_search(opt, budget, num_models=grid_models)
         else:
             r = baselines.default_gait(opt)
         curve, best, best_value, improvements = r.curve, r.best_params, r.best_value, r.improvements
@@ -196,6 +197,8 @@ def main(argv=None) -> int:
     parser.add_argument("--held-out-models", type=int, default=8)
     parser.add_argument("--baseline-batch", type=int, default=16,
                         help="candidates per generation of CMA-ES and per batch of random search")
+    parser.add_argument("--grid-models", type=int, default=2,
+                        help="randomised models per grid point (the grid's own setting)")
     parser.add_argument("--quick", action="store_true", help="tiny smoke run")
     args = parser.parse_args(argv)
 
@@ -208,6 +211,7 @@ def main(argv=None) -> int:
         overrides += ["sim.duration=0.4", "sim.warmup=0.1", "population.size=2",
                       "randomization.num_models=1", "estimator.num_pairs=1"]
         args.seeds, args.budget, args.held_out_models, args.baseline_batch = 1, 12, 1, 4
+        args.grid_models = 1
     cfg = load_optimize_config(args.config, overrides)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     unknown = sorted(set(methods) - set(ALL_METHODS))
@@ -218,7 +222,7 @@ def main(argv=None) -> int:
     results = {m: [] for m in methods}
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         for method in methods:
-            r = run_method(method, cfg, args.budget, seed, args.baseline_batch)
+            r = run_method(method, cfg, args.budget, seed, args.baseline_batch, args.grid_models)
             held = held_out_score(r["opt"], r["best"], args.held_out_models, 10_000 + seed)
             held_curve = held_out_curve(r["opt"], r["improvements"], args.held_out_models,
                                         10_000 + seed)

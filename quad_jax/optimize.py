@@ -99,9 +99,10 @@ def population_step(loss_fn, estimator, optimizer, theta, opt_state, key):
 def select_population(theta, opt_state, values, key, fraction: float, jitter: float):
     """Truncation selection: the worst candidates restart from jittered copies of the best.
 
-    The ``k = int(P * fraction)`` candidates with the highest ``values`` (non-finite
-    values count as worst) take the ``theta`` and optimiser state of the ``k`` best,
-    plus Gaussian noise of std ``jitter`` on ``theta`` so the copies explore apart.
+    The ``k = max(1, int(P * fraction))`` candidates with the highest ``values``
+    (non-finite values count as worst) take the ``theta`` and optimiser state of the
+    ``k`` best, plus Gaussian noise of std ``jitter`` on ``theta`` so the copies explore
+    apart. A population of one is returned unchanged.
 
     Args:
       theta: population pytree with a leading candidate axis ``P``.
@@ -115,7 +116,9 @@ def select_population(theta, opt_state, values, key, fraction: float, jitter: fl
       ``(theta, opt_state)`` with the same structure and shapes.
     """
     size = values.shape[0]
-    k = int(size * fraction)
+    if size < 2:
+        return theta, opt_state
+    k = max(1, int(size * fraction))
     order = jnp.argsort(jnp.where(jnp.isfinite(values), values, jnp.inf))
     source = jnp.arange(size).at[order[size - k:]].set(order[:k])
     replaced = jnp.zeros(size, bool).at[order[size - k:]].set(True)

@@ -118,7 +118,7 @@ class PushSection(_Section):
 
 
 class RandomizationSection(_Section):
-    num_models: int = Field(2, ge=1, le=1024)
+    num_models: int = Field(1, ge=1, le=1024)
     friction: Range = [0.7, 1.1]
     mass_scale: Range = [0.95, 1.05]
     payload: Range = [0.0, 1.0]
@@ -165,25 +165,16 @@ class OptimizerSection(_Section):
 
 
 class PopulationSection(_Section):
-    size: int = Field(8, ge=1, le=100000)
+    size: int = Field(16, ge=1, le=100000)
     spread: float = Field(0.5, ge=0.0)
     shard: bool = True
     # Truncation selection between gradient steps (null: never): every `select_every`
     # iterations the worst `select_fraction` of the candidates restart from copies of the
     # best ones, jittered by `select_jitter` (std in the unconstrained search space).
-    select_every: int | None = Field(None, ge=1)
+    # At least one candidate is replaced when size >= 2; a single candidate is never replaced.
+    select_every: int | None = Field(2, ge=1)
     select_fraction: float = Field(0.25, gt=0.0, lt=1.0)
     select_jitter: float = Field(0.1, ge=0.0)
-
-    @model_validator(mode="after")
-    def _selectable(self):
-        if self.select_every is not None and int(self.size * self.select_fraction) < 1:
-            raise ValueError(
-                f"population.select_fraction = {self.select_fraction} of population.size = "
-                f"{self.size} replaces no candidate; use size * select_fraction >= 1 or "
-                "select_every: null")
-        return self
-
 
 
 

@@ -165,8 +165,8 @@ def test_bad_optimizer_configs_are_clear_errors(tmp_path, capsys):
     with pytest.raises(ConfigError, match=r"sim.remat.*'physics' or 'control'.*'always'"):
         load_optimize_config(None, ["sim.remat=always"])
     assert load_optimize_config(None, ["sim.remat=null"]).sim.remat is None
-    with pytest.raises(ConfigError, match=r"select_fraction = 0.1 of population.size = 8"):
-        load_optimize_config(None, ["population.select_every=5", "population.select_fraction=0.1"])
+    with pytest.raises(ConfigError, match=r"population.select_fraction"):
+        load_optimize_config(None, ["population.select_fraction=1.5"])
     with pytest.raises(ConfigError, match=r"search_space.optimise.*'cadence'"):
         load_optimize_config(None, ["search_space.optimise=[cadence]"])
     with pytest.raises(ConfigError, match="key=value"):
@@ -235,6 +235,18 @@ def test_selection_restarts_the_worst_candidates_from_the_best():
     jittered, _ = select_population(theta, opt_state, values, key, fraction=0.5, jitter=0.1)
     moved = np.abs(np.asarray(jittered["b"]) - np.asarray(new["b"])) > 0
     np.testing.assert_array_equal(moved, [True, False, True, False])  # only the copies move
+    # a small fraction still replaces the worst candidate; one candidate is left alone
+    few, _ = select_population(theta, opt_state, values, key, fraction=0.1, jitter=0.0)
+    np.testing.assert_array_equal(few["b"], [10.0, 11.0, 11.0, 13.0])
+    one = jax.tree.map(lambda x: x[:1], theta)
+    alone, _ = select_population(one, ({"count": jnp.array([5])}, jnp.array(0.5)),
+                                 values[:1], key, fraction=0.5, jitter=0.1)
+    np.testing.assert_array_equal(alone["b"], one["b"])
+
+
+def test_the_default_config_file_holds_the_built_in_defaults():
+    assert (load_optimize_config(ROOT / "configs" / "optimize_trot.yaml", []).model_dump()
+            == load_optimize_config(None, []).model_dump())
 
 
 @pytest.mark.slow
