@@ -13,6 +13,7 @@ rollouts, held-out score, speed, CoT; medians and spreads) and
 Usage:
     python experiments/compare_optimisers.py --out results/compare [--seeds 3] [--first-seed 0] [--budget 960]
     python experiments/compare_optimisers.py --quick --out /tmp/cmp
+    python experiments/compare_optimisers.py --resummarize --out results/compare
 """
 
 from __future__ import annotations
@@ -107,11 +108,17 @@ def held_out_score(opt, params, num_models: int, seed: int) -> dict:
     return out
 
 
-def summarize(results: dict) -> dict:
-    """Median and spread over seeds of the held-out score, and rollouts to reach CMA-ES."""
+def summarize(results: dict, budget: int | None = None) -> dict:
+    """Median and spread over seeds of the held-out score, and rollouts to reach CMA-ES.
+
+    With ``budget``, also the median held-out score of the best-so-far gait after half
+    of it (``held_out_at_half_budget_median``; NaN where a method had no gait yet).
+    """
     table = {}
     for method, runs in results.items():
         scores = np.array([r["held_out"]["score"] for r in runs])
+        half = [_step_values(r["held_out_curve"], [budget / 2])[0] for r in runs
+                if budget and r.get("held_out_curve")]
         table[method] = {
             "held_out_median": float(np.median(scores)),
             "held_out_min": float(np.min(scores)), "held_out_max": float(np.max(scores)),
@@ -120,6 +127,9 @@ def summarize(results: dict) -> dict:
             "wall_s_median": float(np.median([r["wall_s"] for r in runs])),
             "rollouts_median": float(np.median([r["curve"][-1][0] for r in runs])),
         }
+        if half:
+            table[method]["held_out_at_half_budget_median"] = (
+                float(np.nanmedian(half)) if np.isfinite(half).any() else float("nan"))
     if "cmaes" in results:
         cma_used = np.median([r["curve"][-1][0] for r in results["cmaes"]])
         targets = {"": np.median([r["curve"][-1][1] for r in results["cmaes"]]),
@@ -129,7 +139,8 @@ def summarize(results: dict) -> dict:
                 continue
             for suffix, target in targets.items():
                 curve_key = "held_out_curve" if suffix else "curve"
-                needed = [_first_reaching(r[curve_key], target) for r in results[method]]
+                needed = [_first_reaching(r.get(curve_key) or [], target)
+                          for r in results[method]]
                 med = float(np.median(needed))
                 table[method][f"rollouts_to_cmaes_final{suffix}"] = med
                 table[method][f"rollouts_ratio_vs_cmaes{suffix}"] = med / cma_used
@@ -160,15 +171,16 @@ def plot(results: dict, path: Path) -> Path:
               ("held_out_curve", "held-out objective of the best-so-far gait", "held-out"))
     for ax, (key, ylabel, title) in zip(axes, panels):
         for method, runs in results.items():
-            runs = [r for r in runs if r.get(key)]
-            if not runs:
+            # a best-so-far gait holds until the run's last rollout
+            curves = [r[key] + [(r["curve"][-1][0], r[key][-1][1])] for r in runs if r.get(key)]
+            if not curves:
                 continue
-            grid = np.unique(np.concatenate([[n for n, _ in r[key]] for r in runs]))
-            vals = np.array([_step_values(r[key], grid) for r in runs])
+            grid = np.unique(np.concatenate([[n for n, _ in c] for c in curves]))
+            vals = np.array([_step_values(c, grid) for c in curves])
             med = np.nanmedian(vals, axis=0)
             line, = ax.plot(grid, med, label=method, drawstyle="steps-post",
                             marker="o" if len(grid) == 1 else None)
-            if len(runs) > 1:
+            if len(curves) > 1:
                 ax.fill_between(grid, np.nanmin(vals, 0), np.nanmax(vals, 0), alpha=0.15,
                                 color=line.get_color(), step="post")
         ax.set_xlabel("rollouts")
@@ -181,6 +193,31 @@ def plot(results: dict, path: Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def print_table(table: dict) -> None:
+    print(f"\n{'method':>12} | {'held-out median':>15} | {'min':>7} | {'max':>7} | "
+          f"{'at 1/2':>6} | {'v':>5} | {'CoT':>5} | {'rollouts':>8} | {'to CMA-ES':>9} | "
+          f"{'held-out':>8}")
+    fmt = lambda x, spec: "" if x is None else format(x, spec)  # noqa: E731
+    for m, row in table.items():
+        print(f"{m:>12} | {row['held_out_median']:15.4f} | {row['held_out_min']:7.4f} | "
+              f"{row['held_out_max']:7.4f} | {fmt(row.get('held_out_at_half_budget_median'), '6.4f')} | "
+              f"{row['speed_median']:5.2f} | {row['cot_median']:5.2f} | "
+              f"{row['rollouts_median']:8.0f} | {fmt(row.get('rollouts_ratio_vs_cmaes'), '9.2f')} | "
+              f"{fmt(row.get('rollouts_ratio_vs_cmaes_held_out'), '8.2f')}")
+
+
+def resummarize(out: Path) -> int:
+    """Recompute the summary and plot of an existing ``out/results.json``."""
+    path = out / "results.json"
+    payload = json.loads(path.read_text(encoding="utf-8"))
+    payload["summary"] = summarize(payload["results"], payload["budget"])
+    path.write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
+    plot(payload["results"], out / "compare_optimisers.png")
+    print_table(payload["summary"])
+    print(f"rewrote {path} and {out / 'compare_optimisers.png'}")
+    return 0
 
 
 def main(argv=None) -> int:
@@ -200,7 +237,11 @@ def main(argv=None) -> int:
     parser.add_argument("--grid-models", type=int, default=2,
                         help="randomised models per grid point (the grid's own setting)")
     parser.add_argument("--quick", action="store_true", help="tiny smoke run")
+    parser.add_argument("--resummarize", action="store_true",
+                        help="only recompute the summary and plot of --out/results.json")
     args = parser.parse_args(argv)
+    if args.resummarize:
+        return resummarize(Path(args.out))
 
     from quad_jax.cache import enable_compilation_cache
     from quad_jax.optimize_config import load_optimize_config
@@ -233,16 +274,8 @@ def main(argv=None) -> int:
             print(f"seed {seed} {method:>12}: held-out {held['score']:.4f} "
                   f"v={held['mean_forward_velocity']:.3f} CoT={held['cost_of_transport']:.3f} "
                   f"rollouts={r['curve'][-1][0]} ({r['wall_s']:.0f} s)", flush=True)
-    table = summarize(results)
-    print(f"\n{'method':>12} | {'held-out median':>15} | {'min':>7} | {'max':>7} | "
-          f"{'v':>5} | {'CoT':>5} | {'rollouts':>8} | {'to CMA-ES':>9} | {'held-out':>8}")
-    for m, row in table.items():
-        ratio = row.get("rollouts_ratio_vs_cmaes")
-        ratio_h = row.get("rollouts_ratio_vs_cmaes_held_out")
-        print(f"{m:>12} | {row['held_out_median']:15.4f} | {row['held_out_min']:7.4f} | "
-              f"{row['held_out_max']:7.4f} | {row['speed_median']:5.2f} | {row['cot_median']:5.2f} | "
-              f"{row['rollouts_median']:8.0f} | {'' if ratio is None else f'{ratio:9.2f}'} | "
-              f"{'' if ratio_h is None else f'{ratio_h:8.2f}'}")
+    table = summarize(results, args.budget)
+    print_table(table)
     payload = {"config": cfg.model_dump(), "budget": args.budget, "seeds": args.seeds,
                "first_seed": args.first_seed,
                "results": results, "summary": table}

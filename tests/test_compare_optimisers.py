@@ -27,14 +27,27 @@ def test_summary_counts_rollouts_until_the_cmaes_final_score(compare_script):
                         _run(1, [(16, 0.8), (48, 0.5)], 0.8, [(16, 0.7), (48, 0.8)])],
         "zeroth_order": [_run(0, [(64, 0.9)], 1.0), _run(1, [(64, 0.7)], 0.9)],
     }
-    table = compare_script.summarize(results)
+    table = compare_script.summarize(results, budget=64)
     assert table["first_order"]["rollouts_to_cmaes_final"] == 32
     assert table["first_order"]["rollouts_ratio_vs_cmaes"] == pytest.approx(0.5)
     assert table["zeroth_order"]["rollouts_to_cmaes_final"] == float("inf")
     assert table["first_order"]["rollouts_to_cmaes_final_held_out"] == float("inf")
     assert table["zeroth_order"]["rollouts_ratio_vs_cmaes_held_out"] == float("inf")
+    # held out after 32 rollouts: first order 0.6 and 0.7; CMA-ES had no gait at 32 yet
+    assert table["first_order"]["held_out_at_half_budget_median"] == pytest.approx(0.65)
+    assert np.isnan(table["cmaes"]["held_out_at_half_budget_median"])
     assert table["cmaes"]["held_out_median"] == pytest.approx(0.6)
     assert (table["cmaes"]["held_out_min"], table["cmaes"]["held_out_max"]) == (0.5, 0.7)
+
+
+def test_resummarize_rewrites_the_summary_of_a_results_file(compare_script, tmp_path):
+    results = {"cmaes": [_run(0, [(32, 1.0), (64, 0.6)], 0.7)],
+               "first_order": [_run(0, [(16, 0.45), (32, 0.4)], 0.6, [(16, 0.9), (32, 0.6)])]}
+    (tmp_path / "results.json").write_text(json.dumps({"budget": 64, "results": results}))
+    assert compare_script.main(["--resummarize", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "results.json").read_text())["summary"]
+    assert summary["first_order"]["rollouts_to_cmaes_final_held_out"] == 32
+    assert (tmp_path / "compare_optimisers.png").stat().st_size > 0
 
 
 def test_step_values_read_the_latest_point(compare_script):
