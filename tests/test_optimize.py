@@ -260,3 +260,13 @@ def test_grid_search_scores_every_point_on_its_own_number_of_models(tiny_run):
     last_rollouts, last_best = result.improvements[-1]
     assert last_rollouts <= 16
     assert float(last_best.step_time) == float(result.best_params.step_time)
+
+
+def test_the_go1_config_differs_from_the_default_only_where_it_says():
+    go1 = load_optimize_config(ROOT / "configs" / "optimize_trot_go1.yaml", []).model_dump()
+    default = load_optimize_config(None, []).model_dump()
+    assert (go1["robot"], go1["objective"]["target_speed"]) == ("go1", 0.8)
+    assert (go1["population"]["size"], go1["randomization"]["num_models"],
+            go1["population"]["select_every"]) == (8, 2, None)
+    for section in ("sim", "search_space", "estimator", "optimizer", "evaluation"):
+        assert go1[section] == default[section], section

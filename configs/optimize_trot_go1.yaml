@@ -1,0 +1,76 @@
+# The `go1` robot's trot optimised for a commanded 0.8 m/s:
+#   quad-jax optimize --config configs/optimize_trot_go1.yaml --out runs/trot_go1
+# As the default job (configs/optimize_trot.yaml) except 8 candidates x 2 randomised models
+# per step and no truncation selection: on go1 one model per step tracks 0.8 m/s only to
+# 5.0 % (README, "Optimiser vs grid search"). Override any key with --set key=value.
+robot: go1
+seed: 0
+checkpoint_every: 10
+
+sim:
+  duration: 3.0          # s of gait per training rollout
+  warmup: 1.0            # s excluded from the speed/energy metrics (start-up transient)
+  control_decimation: 1  # PD at the physics rate (250 Hz)
+  truncation_window: null
+  gravity_feedforward: true  # PD + J^T (weight share) on stance legs; false = pure PD
+  remat: physics         # recompute each physics step in the backward pass (faster on CPU); control | null
+
+initial_gait:            # start from a hand-picked trot (the robot's stance depth)
+  name: trot
+  step_time: 0.4
+  step_length: 0.16
+  step_height: 0.06
+
+search_space:
+  # step_length, step_height and the Bezier swing are always optimised
+  optimise: [step_time, duty, z_base]   # also allowed: penetration, offsets
+  bounds: {}             # robot-scaled defaults; e.g. step_time: [0.25, 0.8]
+
+objective:
+  target_speed: 0.8      # m/s
+  weights: {speed: 50.0, cost_of_transport: 1.0, stability: 2.0, height: 20.0,
+            slip: 0.5, torque_saturation: 2.0, fall: 5.0, drift: 1.0}
+
+randomization:           # expected cost over this many randomised models per iteration
+  num_models: 2
+  friction: [0.7, 1.1]
+  mass_scale: [0.95, 1.05]
+  payload: [0.0, 1.0]
+  motor_strength: [0.95, 1.05]
+  # one random base push per training rollout, as in the verification (null: none)
+  push: {force: [20.0, 60.0], start: [1.0, 2.0], duration: [0.1, 0.2]}
+
+estimator:
+  name: first_order      # first_order | zeroth_order | hybrid
+  num_pairs: 2           # antithetic pairs (zeroth_order, hybrid)
+  sigma: 0.1
+  bias_tolerance: 2.0
+
+optimizer:
+  name: adam
+  learning_rate: 0.08
+  schedule: cosine
+  clip_norm: 2.0
+  iterations: 40
+
+population:
+  size: 8
+  spread: 0.5
+  shard: true
+  # truncation selection: every N iterations the worst fraction (at least one candidate)
+  # restarts from jittered copies of the best (null: never)
+  select_every: null
+  select_fraction: 0.25
+  select_jitter: 0.1
+
+evaluation:              # verification of the best gait on unseen seeds
+  num_rollouts: 32
+  seconds: 5.0
+  seed: 2024
+  selection_models: 4
+  push: {force: [20.0, 60.0], start: [1.0, 2.0], duration: [0.1, 0.2]}
+  native: true
+
+output:
+  video: true
+  plots: true
