@@ -3,15 +3,16 @@
 Methods: first_order, zeroth_order, hybrid (optax + the population optimiser),
 cmaes (evosax), random search, grid search over (period, step length, step
 height), and the tutorial's default parameters. Every method uses the same
-objective, robot, randomisation and rollout accounting; at the end each
-method's best gait is re-scored on the same held-out randomised models.
+objective, robot, randomisation and rollout accounting; every best-so-far gait
+of each method is re-scored on the same held-out randomised models.
 
-Writes ``DIR/results.json`` (per method and seed: curve of best score vs
-rollouts, held-out score, speed, CoT; medians and spreads) and
-``DIR/compare_optimisers.png``.
+Writes ``DIR/results.json`` (per method and seed: curves of best training and
+held-out score vs rollouts, final held-out score, speed, CoT; medians, spreads
+and rollouts to reach CMA-ES's final score) and ``DIR/compare_optimisers.png``.
 
 Usage:
-    python experiments/compare_optimisers.py --out results/compare [--seeds 3] [--first-seed 0] [--budget 960]
+    python experiments/compare_optimisers.py --out results/compare [--seeds 3] [--first-seed 0] \
+        [--budget 960]
     python experiments/compare_optimisers.py --quick --out /tmp/cmp
     python experiments/compare_optimisers.py --resummarize --out results/compare
 """
