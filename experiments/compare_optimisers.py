@@ -37,7 +37,8 @@ ALL_METHODS = GRADIENT_METHODS + ("cmaes", "random", "grid", "default")
 
 def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 16,
                grid_models: int | None = None) -> dict:
-    """Run one method with ``budget`` rollouts; returns its curve, best gait and every new best."""
+    """Run one method with ``budget`` rollouts; returns its curve, best gait and every new
+    best (``improvements``, whose last entry is the best gait)."""
     from quad_jax import baselines, estimators
     from quad_jax.optimize import GaitOptimizer, with_iterations
 
@@ -70,43 +71,47 @@ def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 1
         else:
             r = baselines.default_gait(opt)
         curve, best, best_value, improvements = r.curve, r.best_params, r.best_value, r.improvements
+    improvements = list(improvements) or [(curve[-1][0], best)]  # last entry: the final gait
     return {"opt": opt, "curve": curve, "best": best, "train_value": best_value,
-            "improvements": list(improvements), "wall_s": time.perf_counter() - t0}
+            "improvements": improvements, "wall_s": time.perf_counter() - t0}
 
 
-def held_out_curve(opt, improvements: list, num_models: int, seed: int, chunk: int = 8) -> list:
-    """Held-out score of the best-so-far gait each time it changed: ``[(rollouts, score)]``.
+def held_out_scores(opt, improvements: list, num_models: int, seed: int,
+                    chunk: int = 8) -> tuple[list, dict]:
+    """Held-out scores of every best-so-far gait, and the last one's metrics.
 
     Training values are minima over noisy draws (a method that scores more or noisier
-    candidates gets luckier minima); re-scoring every best-so-far gait on the same
-    held-out models as :func:`held_out_score` makes the curves of all methods comparable.
+    candidates gets luckier minima); re-scoring each best-so-far gait on the same
+    held-out models (the same for every method) makes the curves comparable.
+
+    Args:
+      opt: the method's GaitOptimizer (its loss, randomisation and pushes).
+      improvements: ``[(rollouts, GaitParams)]``, the best gait each time it changed;
+        the last entry is the method's final gait.
+      num_models: held-out randomised models.
+      seed: PRNG seed of the held-out models.
+
+    Returns:
+      ``([(rollouts, score)], final)`` where ``final`` holds the last gait's score,
+      ``mean_forward_velocity``, ``cost_of_transport``, ``fell`` and every cost term.
     """
     import jax
     import jax.numpy as jnp
 
     loss = opt.make_loss(num_models)
-    score = jax.jit(jax.vmap(lambda p, key: loss(p, key)[0], in_axes=(0, None)))
-    key, out = jax.random.PRNGKey(seed), []
+    score = jax.jit(jax.vmap(loss, in_axes=(0, None)))
+    key, curve = jax.random.PRNGKey(seed), []
     for start in range(0, len(improvements), chunk):
         sub = improvements[start:start + chunk]
         gaits = [g for _, g in sub] + [sub[-1][1]] * (chunk - len(sub))  # one shape: one compile
-        values = np.asarray(score(jax.tree.map(lambda *x: jnp.stack(x), *gaits), key))
-        out += [(n, float(v)) for (n, _), v in zip(sub, values)]
-    return out
-
-
-def held_out_score(opt, params, num_models: int, seed: int) -> dict:
-    """Score a gait on held-out randomised models (the same for every method)."""
-    import jax
-    import jax.numpy as jnp
-
-    loss = opt.make_loss(num_models)
-    value, (terms, metrics) = jax.jit(loss)(params, jax.random.PRNGKey(seed))
-    out = {"score": float(value)}
+        values, (terms, metrics) = score(jax.tree.map(lambda *x: jnp.stack(x), *gaits), key)
+        curve += [(n, float(v)) for (n, _), v in zip(sub, np.asarray(values))]
+    last = len(sub) - 1
+    final = {"score": curve[-1][1]}
     for k in ("mean_forward_velocity", "cost_of_transport", "fell"):
-        out[k] = float(jnp.asarray(metrics[k]))
-    out["terms"] = {k: float(v) for k, v in terms.items()}
-    return out
+        final[k] = float(np.asarray(metrics[k])[last])
+    final["terms"] = {k: float(np.asarray(v)[last]) for k, v in terms.items()}
+    return curve, final
 
 
 def summarize(results: dict, budget: int | None = None) -> dict:
@@ -265,9 +270,8 @@ def main(argv=None) -> int:
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         for method in methods:
             r = run_method(method, cfg, args.budget, seed, args.baseline_batch, args.grid_models)
-            held = held_out_score(r["opt"], r["best"], args.held_out_models, 10_000 + seed)
-            held_curve = held_out_curve(r["opt"], r["improvements"], args.held_out_models,
-                                        10_000 + seed)
+            held_curve, held = held_out_scores(r["opt"], r["improvements"],
+                                               args.held_out_models, 10_000 + seed)
             results[method].append({"seed": seed, "curve": r["curve"],
                                     "held_out_curve": held_curve,
                                     "train_value": r["train_value"], "held_out": held,

@@ -177,7 +177,6 @@ class PopulationSection(_Section):
     select_jitter: float = Field(0.1, ge=0.0)
 
 
-
 class EvaluationSection(_Section):
     num_rollouts: int = Field(32, ge=1, le=100000)
     seconds: float = Field(5.0, gt=0.0, le=120.0)

@@ -69,8 +69,10 @@ def test_compare_optimisers_quick(compare_script, tmp_path):
         assert np.isfinite(run["held_out"]["score"]), method
         values = [v for _, v in run["curve"]]
         assert values == sorted(values, reverse=True), method  # best-so-far never worsens
-        # the last best-so-far gait re-scored on the held-out models is the final score
-        assert run["held_out_curve"][-1][1] == pytest.approx(run["held_out"]["score"], rel=1e-4)
+        # one held-out score per new best, in the order the run found them
+        rollouts = [n for n, _ in run["held_out_curve"]]
+        assert rollouts == sorted(set(rollouts)) and rollouts[-1] <= run["curve"][-1][0], method
+        assert np.isfinite([v for _, v in run["held_out_curve"]]).all(), method
     summary = record["summary"]
     assert "rollouts_to_cmaes_final" in summary["zeroth_order"]
     # the tutorial's defaults barely move: every search beats them on held-out models
