@@ -14,6 +14,9 @@ Usage:
     python experiments/compare_optimisers.py --out results/compare [--seeds 3] [--first-seed 0] \
         [--budget 960]
     python experiments/compare_optimisers.py --quick --out /tmp/cmp
+    # gradient estimators planned for half the baselines' rollouts (their schedules anneal
+    # within it): do they still reach CMA-ES's final score?
+    python experiments/compare_optimisers.py --methods first_order,cmaes --gradient-budget 0.5
     python experiments/compare_optimisers.py --resummarize --out results/compare
 """
 
@@ -74,6 +77,20 @@ def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 1
     improvements = list(improvements) or [(curve[-1][0], best)]  # last entry: the final gait
     return {"opt": opt, "curve": curve, "best": best, "train_value": best_value,
             "improvements": improvements, "wall_s": time.perf_counter() - t0}
+
+
+def method_budget(method: str, budget: int, gradient_fraction: float = 1.0) -> int:
+    """Rollouts a method may use: ``budget``, or ``gradient_fraction`` of it for the
+    gradient estimators (at least 1).
+
+    Raises:
+      ValueError: if ``gradient_fraction`` is not in (0, 1].
+    """
+    if not 0.0 < gradient_fraction <= 1.0:
+        raise ValueError(f"--gradient-budget = {gradient_fraction}; allowed: a fraction in (0, 1]")
+    if method in GRADIENT_METHODS:
+        return max(1, int(round(budget * gradient_fraction)))
+    return budget
 
 
 def held_out_scores(opt, improvements: list, num_models: int, seed: int,
@@ -237,6 +254,9 @@ def main(argv=None) -> int:
                              "used to tune settings apart from those that report them)")
     parser.add_argument("--budget", type=int, default=960, help="rollouts per method and seed")
     parser.add_argument("--methods", default=",".join(ALL_METHODS))
+    parser.add_argument("--gradient-budget", type=float, default=1.0, metavar="FRACTION",
+                        help="the gradient estimators get this fraction of --budget (their "
+                             "schedules anneal within it); baselines get all of it")
     parser.add_argument("--held-out-models", type=int, default=8)
     parser.add_argument("--baseline-batch", type=int, default=16,
                         help="candidates per generation of CMA-ES and per batch of random search")
@@ -260,6 +280,10 @@ def main(argv=None) -> int:
         args.seeds, args.budget, args.held_out_models, args.baseline_batch = 1, 12, 1, 4
         args.grid_models = 1
     cfg = load_optimize_config(args.config, overrides)
+    try:
+        method_budget("first_order", args.budget, args.gradient_budget)
+    except ValueError as err:
+        parser.error(str(err))
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     unknown = sorted(set(methods) - set(ALL_METHODS))
     if unknown:
@@ -269,7 +293,8 @@ def main(argv=None) -> int:
     results = {m: [] for m in methods}
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         for method in methods:
-            r = run_method(method, cfg, args.budget, seed, args.baseline_batch, args.grid_models)
+            r = run_method(method, cfg, method_budget(method, args.budget, args.gradient_budget),
+                           seed, args.baseline_batch, args.grid_models)
             held_curve, held = held_out_scores(r["opt"], r["improvements"],
                                                args.held_out_models, 10_000 + seed)
             results[method].append({"seed": seed, "curve": r["curve"],
@@ -281,7 +306,8 @@ def main(argv=None) -> int:
                   f"rollouts={r['curve'][-1][0]} ({r['wall_s']:.0f} s)", flush=True)
     table = summarize(results, args.budget)
     print_table(table)
-    payload = {"config": cfg.model_dump(), "budget": args.budget, "seeds": args.seeds,
+    payload = {"config": cfg.model_dump(), "budget": args.budget,
+               "gradient_budget_fraction": args.gradient_budget, "seeds": args.seeds,
                "first_seed": args.first_seed,
                "results": results, "summary": table}
     (out / "results.json").write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")

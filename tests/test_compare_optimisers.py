@@ -56,16 +56,26 @@ def test_step_values_read_the_latest_point(compare_script):
     np.testing.assert_allclose(got, [np.nan, 0.9, 0.9, 0.5, 0.5])
 
 
+def test_method_budget_gives_gradient_methods_their_fraction(compare_script):
+    assert compare_script.method_budget("first_order", 640, 0.5) == 320
+    assert compare_script.method_budget("hybrid", 640) == 640
+    assert compare_script.method_budget("cmaes", 640, 0.5) == 640
+    with pytest.raises(ValueError, match="--gradient-budget = 1.5; allowed"):
+        compare_script.method_budget("first_order", 640, 1.5)
+
+
 @pytest.mark.slow
 def test_compare_optimisers_quick(compare_script, tmp_path):
     methods = ["zeroth_order", "cmaes", "random", "grid", "default"]
     assert compare_script.main(["--quick", "--methods", ",".join(methods),
-                                "--out", str(tmp_path)]) == 0
+                                "--gradient-budget", "0.5", "--out", str(tmp_path)]) == 0
     record = json.loads((tmp_path / "results.json").read_text())
     assert set(record["results"]) == set(methods)
+    assert record["gradient_budget_fraction"] == 0.5
     for method, runs in record["results"].items():
         (run,) = runs  # --quick: one seed
-        assert 0 < run["curve"][-1][0] <= record["budget"], method
+        budget = record["budget"] * (0.5 if method == "zeroth_order" else 1.0)
+        assert 0 < run["curve"][-1][0] <= budget, method
         assert np.isfinite(run["held_out"]["score"]), method
         values = [v for _, v in run["curve"]]
         assert values == sorted(values, reverse=True), method  # best-so-far never worsens
