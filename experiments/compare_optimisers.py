@@ -280,21 +280,21 @@ def main(argv=None) -> int:
         args.seeds, args.budget, args.held_out_models, args.baseline_batch = 1, 12, 1, 4
         args.grid_models = 1
     cfg = load_optimize_config(args.config, overrides)
-    try:
-        method_budget("first_order", args.budget, args.gradient_budget)
-    except ValueError as err:
-        parser.error(str(err))
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     unknown = sorted(set(methods) - set(ALL_METHODS))
     if unknown:
         parser.error(f"unknown method(s) {unknown}; allowed: {', '.join(ALL_METHODS)}")
+    try:
+        budgets = {m: method_budget(m, args.budget, args.gradient_budget) for m in methods}
+    except ValueError as err:
+        parser.error(str(err))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {m: [] for m in methods}
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         for method in methods:
-            r = run_method(method, cfg, method_budget(method, args.budget, args.gradient_budget),
-                           seed, args.baseline_batch, args.grid_models)
+            r = run_method(method, cfg, budgets[method], seed, args.baseline_batch,
+                           args.grid_models)
             held_curve, held = held_out_scores(r["opt"], r["improvements"],
                                                args.held_out_models, 10_000 + seed)
             results[method].append({"seed": seed, "curve": r["curve"],
