@@ -17,6 +17,8 @@ Usage:
     # gradient estimators planned for half the baselines' rollouts (their schedules anneal
     # within it): do they still reach CMA-ES's final score?
     python experiments/compare_optimisers.py --methods first_order,cmaes --gradient-budget 0.5
+    # every method ends by re-scoring its final gaits on 2 fresh models (rollouts counted)
+    python experiments/compare_optimisers.py --methods first_order,cmaes --final-selection 2
     python experiments/compare_optimisers.py --resummarize --out results/compare
 """
 
@@ -40,9 +42,13 @@ ALL_METHODS = GRADIENT_METHODS + ("cmaes", "random", "grid", "default")
 
 def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 16,
                grid_models: int | None = None) -> dict:
-    """Run one method with ``budget`` rollouts; returns its curve, best gait and every new
-    best (``improvements``, whose last entry is the best gait)."""
-    from quad_jax import baselines, estimators
+    """Run one method with ``budget`` rollouts; returns its curve, best gait, every new
+    best (``improvements``, whose last entry is the best gait) and, for the population
+    methods, the gaits it ended with (``final_population``: the gradient methods'
+    candidates after their last step, CMA-ES's mean and last generation)."""
+    import jax
+
+    from quad_jax import baselines
     from quad_jax.optimize import GaitOptimizer, with_iterations
 
     t0 = time.perf_counter()
@@ -50,8 +56,7 @@ def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 1
     if method in GRADIENT_METHODS:
         est = cfg.estimator.model_copy(update={"name": method})
         cfg = cfg.model_copy(update={"estimator": est})
-        per_iter = (cfg.population.size * cfg.randomization.num_models
-                    * estimators.rollouts_per_estimate(method, est.num_pairs))
+        per_iter = rollouts_per_round(method, cfg, baseline_batch, grid_models or 1)
         cfg = with_iterations(cfg, max(1, budget // per_iter))
         opt = GaitOptimizer(cfg)
         state, curve, improvements = opt.init_state(), [], []
@@ -63,6 +68,8 @@ def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 1
                 improvements.append((state.rollouts, opt.params_of(state.best_theta)))
         best = opt.params_of(state.best_theta)
         best_value = state.best_value
+        final_population = tuple(opt.params_of(jax.tree.map(lambda x: x[i], state.theta))
+                                 for i in range(cfg.population.size))
     else:
         opt = GaitOptimizer(cfg)
         if method == "cmaes":
@@ -74,9 +81,11 @@ def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 1
         else:
             r = baselines.default_gait(opt)
         curve, best, best_value, improvements = r.curve, r.best_params, r.best_value, r.improvements
+        final_population = r.final_population
     improvements = list(improvements) or [(curve[-1][0], best)]  # last entry: the final gait
     return {"opt": opt, "curve": curve, "best": best, "train_value": best_value,
-            "improvements": improvements, "wall_s": time.perf_counter() - t0}
+            "improvements": improvements, "final_population": final_population,
+            "wall_s": time.perf_counter() - t0}
 
 
 def method_budget(method: str, budget: int, gradient_fraction: float = 1.0) -> int:
@@ -91,6 +100,83 @@ def method_budget(method: str, budget: int, gradient_fraction: float = 1.0) -> i
     if method in GRADIENT_METHODS:
         return max(1, int(round(budget * gradient_fraction)))
     return budget
+
+
+def score_gaits(opt, gaits: list, num_models: int, seed: int, chunk: int = 8) -> tuple:
+    """Objective of each gait on the same ``num_models`` randomised models (keyed by ``seed``).
+
+    Returns:
+      ``(values, terms, metrics)``: arrays with one entry per gait (terms and metrics dicts).
+    """
+    import jax
+    import jax.numpy as jnp
+
+    loss = opt.make_loss(num_models)
+    score = jax.jit(jax.vmap(loss, in_axes=(0, None)))
+    key, parts = jax.random.PRNGKey(seed), []
+    for start in range(0, len(gaits), chunk):
+        sub = list(gaits[start:start + chunk])
+        sub += [sub[-1]] * (chunk - len(sub))  # one shape: one compile
+        values, (terms, metrics) = score(jax.tree.map(lambda *x: jnp.stack(x), *sub), key)
+        parts.append(jax.tree.map(np.asarray, (values, terms, metrics)))
+    values, terms, metrics = jax.tree.map(lambda *x: np.concatenate(x)[:len(gaits)], *parts)
+    return values, terms, metrics
+
+
+def final_candidates(run: dict, count: int) -> list:
+    """Gaits a final selection chooses from: the method's best-so-far gait and its final
+    population, or (methods without one) its last ``count`` best-so-far gaits."""
+    population = list(run["final_population"])
+    if population:
+        return [run["best"]] + population
+    return [g for _, g in run["improvements"][-count:]]
+
+
+def rollouts_per_round(method: str, cfg, baseline_batch: int, grid_models: int) -> int:
+    """Rollouts of one iteration / generation / batch of a method (its smallest budget)."""
+    from quad_jax import estimators
+
+    models = cfg.randomization.num_models
+    if method in GRADIENT_METHODS:
+        return (cfg.population.size * models
+                * estimators.rollouts_per_estimate(method, cfg.estimator.num_pairs))
+    if method in ("cmaes", "random"):
+        return baseline_batch * models
+    if method == "grid":
+        return 8 * grid_models  # two points per axis
+    return models
+
+
+def selection_reserve(method: str, cfg, baseline_batch: int, models: int) -> int:
+    """Rollouts to hold back for :func:`select_final` (``models`` per candidate)."""
+    if models <= 0 or method == "default":
+        return 0
+    if method in GRADIENT_METHODS:
+        return (cfg.population.size + 1) * models
+    if method == "cmaes":
+        return (baseline_batch + 2) * models  # best, mean and the last generation
+    return (baseline_batch + 1) * models
+
+
+def select_final(run: dict, candidates: list, models: int, seed: int) -> dict:
+    """Re-score ``candidates`` on ``models`` fresh randomised models and make the best the
+    run's final gait (appended to ``improvements`` and ``curve`` after the rollouts spent).
+
+    A best-so-far gait is the minimum over noisy draws; choosing among the method's
+    final gaits on a common fresh draw is cheaper than a wrong final pick.
+
+    Returns:
+      the selection's record: models, rollouts, scores and the chosen candidate's index.
+    """
+    values, _, _ = score_gaits(run["opt"], candidates, models, seed, chunk=len(candidates))
+    values = np.where(np.isfinite(values), values, np.inf)
+    chosen = int(np.argmin(values))
+    used = run["curve"][-1][0] + len(candidates) * models
+    run["improvements"].append((used, candidates[chosen]))
+    run["curve"].append((used, run["curve"][-1][1]))
+    run["best"] = candidates[chosen]
+    return {"models": models, "rollouts": len(candidates) * models, "chosen": chosen,
+            "scores": [float(v) for v in values]}
 
 
 def held_out_scores(opt, improvements: list, num_models: int, seed: int,
@@ -112,22 +198,13 @@ def held_out_scores(opt, improvements: list, num_models: int, seed: int,
       ``([(rollouts, score)], final)`` where ``final`` holds the last gait's score,
       ``mean_forward_velocity``, ``cost_of_transport``, ``fell`` and every cost term.
     """
-    import jax
-    import jax.numpy as jnp
-
-    loss = opt.make_loss(num_models)
-    score = jax.jit(jax.vmap(loss, in_axes=(0, None)))
-    key, curve = jax.random.PRNGKey(seed), []
-    for start in range(0, len(improvements), chunk):
-        sub = improvements[start:start + chunk]
-        gaits = [g for _, g in sub] + [sub[-1][1]] * (chunk - len(sub))  # one shape: one compile
-        values, (terms, metrics) = score(jax.tree.map(lambda *x: jnp.stack(x), *gaits), key)
-        curve += [(n, float(v)) for (n, _), v in zip(sub, np.asarray(values))]
-    last = len(sub) - 1
+    values, terms, metrics = score_gaits(opt, [g for _, g in improvements], num_models, seed,
+                                         chunk)
+    curve = [(n, float(v)) for (n, _), v in zip(improvements, values)]
     final = {"score": curve[-1][1]}
     for k in ("mean_forward_velocity", "cost_of_transport", "fell"):
-        final[k] = float(np.asarray(metrics[k])[last])
-    final["terms"] = {k: float(np.asarray(v)[last]) for k, v in terms.items()}
+        final[k] = float(metrics[k][-1])
+    final["terms"] = {k: float(v[-1]) for k, v in terms.items()}
     return curve, final
 
 
@@ -257,6 +334,10 @@ def main(argv=None) -> int:
     parser.add_argument("--gradient-budget", type=float, default=1.0, metavar="FRACTION",
                         help="the gradient estimators get this fraction of --budget (their "
                              "schedules anneal within it); baselines get all of it")
+    parser.add_argument("--final-selection", type=int, default=0, metavar="MODELS",
+                        help="each method ends by re-scoring its final gaits (best-so-far and "
+                             "final population) on MODELS fresh models and keeps the best; "
+                             "the rollouts come out of its budget (0: the best-so-far gait)")
     parser.add_argument("--held-out-models", type=int, default=8)
     parser.add_argument("--baseline-batch", type=int, default=16,
                         help="candidates per generation of CMA-ES and per batch of random search")
@@ -277,37 +358,54 @@ def main(argv=None) -> int:
     if args.quick:
         overrides += ["sim.duration=0.4", "sim.warmup=0.1", "population.size=2",
                       "randomization.num_models=1", "estimator.num_pairs=1"]
-        args.seeds, args.budget, args.held_out_models, args.baseline_batch = 1, 12, 1, 4
+        args.seeds, args.budget, args.held_out_models, args.baseline_batch = 1, 20, 1, 4
         args.grid_models = 1
     cfg = load_optimize_config(args.config, overrides)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     unknown = sorted(set(methods) - set(ALL_METHODS))
     if unknown:
         parser.error(f"unknown method(s) {unknown}; allowed: {', '.join(ALL_METHODS)}")
+    if args.final_selection < 0:
+        parser.error(f"--final-selection = {args.final_selection}; allowed: 0 (off) or a "
+                     "number of models >= 1")
     try:
         budgets = {m: method_budget(m, args.budget, args.gradient_budget) for m in methods}
     except ValueError as err:
         parser.error(str(err))
+    reserves = {m: selection_reserve(m, cfg, args.baseline_batch, args.final_selection)
+                for m in methods}
+    for m in methods:
+        needed = rollouts_per_round(m, cfg, args.baseline_batch, args.grid_models)
+        if budgets[m] - reserves[m] < needed:
+            parser.error(f"--budget = {args.budget} leaves {m} {budgets[m] - reserves[m]} "
+                         f"rollouts after --final-selection = {args.final_selection} "
+                         f"({reserves[m]}); one round of it needs {needed}: allowed: a larger "
+                         "--budget or fewer selection models")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {m: [] for m in methods}
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         for method in methods:
-            r = run_method(method, cfg, budgets[method], seed, args.baseline_batch,
-                           args.grid_models)
+            r = run_method(method, cfg, budgets[method] - reserves[method], seed,
+                           args.baseline_batch, args.grid_models)
+            selection = None
+            candidates = final_candidates(r, args.baseline_batch + 1) if reserves[method] else []
+            if len(candidates) > 1:
+                selection = select_final(r, candidates, args.final_selection, 20_000 + seed)
             held_curve, held = held_out_scores(r["opt"], r["improvements"],
                                                args.held_out_models, 10_000 + seed)
             results[method].append({"seed": seed, "curve": r["curve"],
                                     "held_out_curve": held_curve,
                                     "train_value": r["train_value"], "held_out": held,
-                                    "wall_s": r["wall_s"]})
+                                    "final_selection": selection, "wall_s": r["wall_s"]})
             print(f"seed {seed} {method:>12}: held-out {held['score']:.4f} "
                   f"v={held['mean_forward_velocity']:.3f} CoT={held['cost_of_transport']:.3f} "
                   f"rollouts={r['curve'][-1][0]} ({r['wall_s']:.0f} s)", flush=True)
     table = summarize(results, args.budget)
     print_table(table)
     payload = {"config": cfg.model_dump(), "budget": args.budget,
-               "gradient_budget_fraction": args.gradient_budget, "seeds": args.seeds,
+               "gradient_budget_fraction": args.gradient_budget,
+               "final_selection_models": args.final_selection, "seeds": args.seeds,
                "first_seed": args.first_seed,
                "results": results, "summary": table}
     (out / "results.json").write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")

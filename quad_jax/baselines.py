@@ -31,6 +31,7 @@ class BaselineResult(NamedTuple):
     best_value: float
     curve: list  # [(rollouts, best_value)]
     improvements: tuple = ()  # ((rollouts, GaitParams), ...): the best gait each time it changed
+    final_population: tuple = ()  # (GaitParams, ...): CMA-ES's last mean and generation
 
 
 def _population_loss(opt: GaitOptimizer):
@@ -64,7 +65,9 @@ def cmaes(opt: GaitOptimizer, budget: int, population: int = 16, sigma: float = 
             best_value, best_flat = float(fitness[i]), x[i]
             improved.append((used, opt.params_of(unravel(best_flat))))
         curve.append((used, best_value))
-    return BaselineResult("cmaes", opt.params_of(unravel(best_flat)), best_value, curve, improved)
+    final = (state.mean,) + tuple(x)
+    return BaselineResult("cmaes", opt.params_of(unravel(best_flat)), best_value, curve, improved,
+                          tuple(opt.params_of(unravel(f)) for f in final))
 
 
 def random_search(opt: GaitOptimizer, budget: int, batch: int = 16, spread: float = 1.5,

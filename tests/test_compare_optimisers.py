@@ -64,11 +64,40 @@ def test_method_budget_gives_gradient_methods_their_fraction(compare_script):
         compare_script.method_budget("first_order", 640, 1.5)
 
 
+def test_final_candidates_are_the_best_and_the_final_population(compare_script):
+    run = {"best": "b", "final_population": ("p0", "p1"), "improvements": [(8, "i0"), (16, "b")]}
+    assert compare_script.final_candidates(run, 4) == ["b", "p0", "p1"]
+    run = {"best": "b", "final_population": (), "improvements": [(8, "i0"), (12, "i1"), (16, "b")]}
+    assert compare_script.final_candidates(run, 2) == ["i1", "b"]
+
+
+def test_selection_reserve_counts_one_rollout_per_candidate_and_model(compare_script):
+    from quad_jax.optimize_config import load_optimize_config
+
+    cfg = load_optimize_config(None, ["population.size=16"])
+    assert compare_script.selection_reserve("first_order", cfg, 16, 2) == 34  # best + 16
+    assert compare_script.selection_reserve("cmaes", cfg, 16, 2) == 36  # best, mean + 16
+    assert compare_script.selection_reserve("random", cfg, 16, 1) == 17
+    assert compare_script.selection_reserve("default", cfg, 16, 2) == 0
+    assert compare_script.selection_reserve("first_order", cfg, 16, 0) == 0
+
+
+@pytest.mark.parametrize("models, message", [("-1", "--final-selection = -1; allowed"),
+                                             ("50", "one round of it needs 4")])
+def test_bad_final_selection_is_a_clear_error(compare_script, tmp_path, capsys, models, message):
+    with pytest.raises(SystemExit) as exit_info:
+        compare_script.main(["--quick", "--methods", "cmaes", "--final-selection", models,
+                             "--out", str(tmp_path)])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
 @pytest.mark.slow
 def test_compare_optimisers_quick(compare_script, tmp_path):
     methods = ["zeroth_order", "cmaes", "random", "grid", "default"]
     assert compare_script.main(["--quick", "--methods", ",".join(methods),
-                                "--gradient-budget", "0.5", "--out", str(tmp_path)]) == 0
+                                "--gradient-budget", "0.5", "--final-selection", "1",
+                                "--out", str(tmp_path)]) == 0
     record = json.loads((tmp_path / "results.json").read_text())
     assert set(record["results"]) == set(methods)
     assert record["gradient_budget_fraction"] == 0.5
@@ -76,6 +105,13 @@ def test_compare_optimisers_quick(compare_script, tmp_path):
         (run,) = runs  # --quick: one seed
         budget = record["budget"] * (0.5 if method == "zeroth_order" else 1.0)
         assert 0 < run["curve"][-1][0] <= budget, method
+        selection = run["final_selection"]
+        if method in ("zeroth_order", "cmaes"):  # population methods choose among 3 and 6 gaits
+            assert len(selection["scores"]) == {"zeroth_order": 3, "cmaes": 6}[method]
+            assert selection["rollouts"] == run["curve"][-1][0] - run["curve"][-2][0]
+            assert run["held_out_curve"][-1][0] == run["curve"][-1][0]  # the chosen gait
+        elif method == "default":
+            assert selection is None, method
         assert np.isfinite(run["held_out"]["score"]), method
         values = [v for _, v in run["curve"]]
         assert values == sorted(values, reverse=True), method  # best-so-far never worsens
