@@ -30,7 +30,7 @@ import numpy as np
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx
 
-from quad_jax import gaits, kinematics
+from quad_jax import gaits, kinematics, mjx_grad
 from quad_jax.planner import GaitParams, LegGeometry, SWING_TYPES, joint_targets
 from quad_jax.robot import Robot
 
@@ -72,6 +72,9 @@ class SimConfig:
         ``"control"`` does the same for the whole control step (planner, IK,
         PD and the physics sub-steps); ``None`` stores everything. Forward
         values are identical.
+      dot_matmul_jvp: differentiate MJX's unrolled 3x3 matrix products with dot
+        products (:mod:`quad_jax.mjx_grad`): the same values and gradients, a
+        cheaper backward pass.
     """
 
     duration: float = 4.0
@@ -86,6 +89,7 @@ class SimConfig:
     warmup: float = 0.0
     gravity_feedforward: bool = True
     remat: str | None = "physics"
+    dot_matmul_jvp: bool = True
 
     def __post_init__(self):
         if self.remat not in REMAT_MODES:
@@ -344,15 +348,16 @@ class Simulator:
         steps = jnp.arange(self.num_steps)
         carry = (data0, jnp.asarray(False), base0)
         window = cfg.truncation_window
-        if window is None:
-            _, log = jax.lax.scan(control_step, carry, steps)
-        else:
-            def run_window(carry, idx):
-                carry = jax.lax.stop_gradient(carry)
-                return jax.lax.scan(control_step, carry, idx)
+        with mjx_grad.matmul_jvp_with_dots(cfg.dot_matmul_jvp):  # the scans trace mjx.step
+            if window is None:
+                _, log = jax.lax.scan(control_step, carry, steps)
+            else:
+                def run_window(carry, idx):
+                    carry = jax.lax.stop_gradient(carry)
+                    return jax.lax.scan(control_step, carry, idx)
 
-            _, log = jax.lax.scan(run_window, carry, steps.reshape(-1, window))
-            log = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), log)
+                _, log = jax.lax.scan(run_window, carry, steps.reshape(-1, window))
+                log = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), log)
         return log, rollout_metrics(log, self, params, base0)
 
 

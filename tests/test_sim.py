@@ -152,6 +152,26 @@ def test_gradient_in_float64():
         np.testing.assert_allclose(float(g), float(g_stored), rtol=1e-9)
 
 
+def test_dot_product_jvp_keeps_values_and_gradients():
+    """SimConfig.dot_matmul_jvp (the default) changes how MJX's 3x3 products are
+    differentiated, not what a rollout or its gradient is."""
+    with jax.enable_x64(True):
+        sims = {flag: Simulator(load_robot("planar"), SimConfig(
+            duration=0.1, ramp_time=0.05, dot_matmul_jvp=flag)) for flag in (True, False)}
+        assert SimConfig().dot_matmul_jvp
+        base = sims[True].default_gait(step_time=0.5, step_length=0.12)
+        out = {}
+        for flag, sim in sims.items():
+            def distance(params, sim=sim):
+                return sim.rollout(params)[1]["distance"]
+
+            out[flag] = jax.jit(jax.value_and_grad(distance))(base)
+        assert float(out[True][0]) == float(out[False][0])
+        for x, y in zip(jax.tree.leaves(out[True][1]), jax.tree.leaves(out[False][1])):
+            np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-9, atol=1e-12)
+        assert np.any(np.asarray(out[True][1].step_length) != 0.0)
+
+
 def test_bad_sim_config_is_a_clear_error():
     with pytest.raises(ValueError, match="swing_type = 'spline'"):
         SimConfig(swing_type="spline")
