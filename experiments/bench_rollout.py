@@ -18,8 +18,10 @@ One invocation measures, on the same model, horizon and open-loop controls:
    compilation cache in a temp dir; two subprocesses).
 3. Forward vs ``value_and_grad`` cost per step of the closed-loop
    ``Simulator.rollout`` (planner + IK + PD + ``mjx.step``), batch 16 vmapped,
-   with the default ``SimConfig.remat="physics"`` and, as the baseline in the
-   same interleaved group, ``remat=None`` (every intermediate stored).
+   with the defaults ``SimConfig.remat="physics"`` and ``dot_matmul_jvp=True`` and,
+   as baselines in the same interleaved group, ``remat=None`` (every intermediate
+   stored) and ``dot_matmul_jvp=False`` (MJX's unrolled 3x3 products
+   differentiated as written).
 4. Closed-loop ``Simulator.rollout`` throughput at several batch sizes.
 5. On a GPU (``jax.devices()[0].platform == 'gpu'``): MJX batches up to 16384.
 
@@ -205,8 +207,10 @@ def make_sim(robot_name: str, duration: float, **sim_config):
     return Simulator(load_robot(robot_name), SimConfig(duration=duration, **sim_config))
 
 
-# The gradient baseline: every intermediate of every step stored (no rematerialisation).
+# The gradient baselines: every intermediate of every step stored (no rematerialisation),
+# and MJX's unrolled 3x3 products differentiated as written (SimConfig.dot_matmul_jvp off).
 GRAD_BASELINE = "value_and_grad_stored"
+GRAD_UNROLLED = "value_and_grad_unrolled_jvp"
 
 
 def compile_timed(jitted, *args):
@@ -341,10 +345,12 @@ def worker_grad(cfg: dict) -> None:
     fns = make_closed_loop_fns(sim)
     fns[GRAD_BASELINE] = make_closed_loop_fns(
         make_sim(cfg["robot"], cfg["cl_duration"], remat=None))["value_and_grad"]
+    fns[GRAD_UNROLLED] = make_closed_loop_fns(
+        make_sim(cfg["robot"], cfg["cl_duration"], dot_matmul_jvp=False))["value_and_grad"]
     b = cfg["grad_batch"]
     args = (gait_batch(sim, b),)
     jobs, compiles = {}, {}
-    for name in ("forward", "value_and_grad", GRAD_BASELINE):
+    for name in ("forward", "value_and_grad", GRAD_BASELINE, GRAD_UNROLLED):
         exe, timing = compile_timed(fns[name], *args)
         out = jax.block_until_ready(exe(*args))  # warm-up
         jobs[name] = exe
@@ -790,6 +796,12 @@ def run(args) -> dict:
                 grad["remat"] = "physics (SimConfig default) vs None (baseline: all stored)"
                 grad["ratio_per_step_stored"] = stored["median_wall_s"] / fw["median_wall_s"]
                 grad["speedup_vs_stored"] = stored["median_wall_s"] / vg["median_wall_s"]
+                unrolled = grad[GRAD_UNROLLED]
+                grad["matmul_jvp"] = ("dot products (SimConfig default) vs MJX's unrolled "
+                                      "products differentiated as written (baseline)")
+                grad["ratio_per_step_unrolled_jvp"] = (unrolled["median_wall_s"]
+                                                       / fw["median_wall_s"])
+                grad["speedup_vs_unrolled_jvp"] = unrolled["median_wall_s"] / vg["median_wall_s"]
             except (RuntimeError, OSError) as err:
                 grad["error"] = str(err)
             gradw.close()
@@ -936,6 +948,12 @@ def table(result) -> str:
                          f"{st['median_wall_s'] * 1e3:8.1f} ms; ratio "
                          f"{g['ratio_per_step_stored']:.2f}x; remat 'physics' is "
                          f"{g['speedup_vs_stored']:.2f}x faster")
+        if GRAD_UNROLLED in g:
+            un = g[GRAD_UNROLLED]
+            lines.append(f"  baseline: MJX's unrolled 3x3 products differentiated as written "
+                         f"(dot_matmul_jvp=False) {un['median_wall_s'] * 1e3:8.1f} ms; ratio "
+                         f"{g['ratio_per_step_unrolled_jvp']:.2f}x; dot-product JVPs are "
+                         f"{g['speedup_vs_unrolled_jvp']:.2f}x faster")
     else:
         lines.append(f"  value_and_grad not measured ({g.get('skipped') or g.get('error')})")
     cl = result["closed_loop"]
