@@ -942,18 +942,16 @@ def table(result) -> str:
                      f"{g['value_and_grad_compile']['total_s']:.1f} s; ratio "
                      f"{g['ratio_per_step']:.2f}x (best-of {g['ratio_per_step_best']:.2f}x, "
                      f"CPU time {g['ratio_per_step_cpu']:.2f}x)")
-        if GRAD_BASELINE in g:
-            st = g[GRAD_BASELINE]
-            lines.append(f"  baseline: value_and_grad with every intermediate stored (remat=None) "
-                         f"{st['median_wall_s'] * 1e3:8.1f} ms; ratio "
-                         f"{g['ratio_per_step_stored']:.2f}x; remat 'physics' is "
-                         f"{g['speedup_vs_stored']:.2f}x faster")
-        if GRAD_UNROLLED in g:
-            un = g[GRAD_UNROLLED]
-            lines.append(f"  baseline: MJX's unrolled 3x3 products differentiated as written "
-                         f"(dot_matmul_jvp=False) {un['median_wall_s'] * 1e3:8.1f} ms; ratio "
-                         f"{g['ratio_per_step_unrolled_jvp']:.2f}x; dot-product JVPs are "
-                         f"{g['speedup_vs_unrolled_jvp']:.2f}x faster")
+        baselines = (  # (entry, suffix of its ratio keys, what it is, what the default does)
+            (GRAD_BASELINE, "stored", "value_and_grad with every intermediate stored "
+             "(remat=None)", "remat 'physics'"),
+            (GRAD_UNROLLED, "unrolled_jvp", "MJX's unrolled 3x3 products differentiated as "
+             "written (dot_matmul_jvp=False)", "the dot-product JVP"))
+        for name, suffix, what, default in baselines:
+            if name in g:
+                lines.append(f"  baseline: {what} {g[name]['median_wall_s'] * 1e3:8.1f} ms; "
+                             f"ratio {g['ratio_per_step_' + suffix]:.2f}x; {default} is "
+                             f"{g['speedup_vs_' + suffix]:.2f}x faster")
     else:
         lines.append(f"  value_and_grad not measured ({g.get('skipped') or g.get('error')})")
     cl = result["closed_loop"]
