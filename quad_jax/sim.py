@@ -149,6 +149,30 @@ def quat_to_rpy(quat):
     return jnp.stack([roll, pitch, yaw])
 
 
+def _zero_tied_to(dtype, *trees):
+    """``0`` of ``dtype``, computed from every non-empty leaf of ``trees``.
+
+    Added to a scan's initial carry it makes the carry batched wherever an input is
+    batched and gives it tangents wherever an input has them. ``lax.scan`` finds
+    which carry entries are batched (under ``vmap``) and which have non-zero
+    tangents (under ``grad``) by a fixpoint: a carry that starts unbatched and
+    tangent-free but is not after one step makes it transform the body twice.
+    Tied to the inputs it does so once: tracing a vmapped rollout takes ~1.5x less
+    time and its ``value_and_grad`` ~1.3x less; values and gradients are unchanged.
+    """
+    terms = []
+    for x in jax.tree.leaves(trees):
+        if np.size(x) == 0:
+            continue
+        v = jnp.ravel(x)[0]
+        if jnp.issubdtype(v.dtype, jnp.inexact):
+            v = jnp.where(jnp.isfinite(v), v, 0).astype(dtype)
+            terms.append(v - v)  # exactly 0 with a tangent
+        else:
+            terms.append(((v > 0) & False).astype(dtype))
+    return jnp.sum(jnp.stack(terms))
+
+
 def _settle(robot: Robot, seconds: float) -> mujoco.MjData:
     """Stand the robot on its feet under PD to its nominal stance (native MuJoCo)."""
     spec, m = robot.spec, robot.mj_model
@@ -208,6 +232,7 @@ class Simulator:
         # feet on the floor.
         hip_z = np.mean([p[2] for p in spec.hip_positions])
         self._base_height_offset = float(np.mean(self._foot_radius) - hip_z)
+        self._stepped_types = {}
 
     # ------------------------------------------------------------------ gaits
     def default_gait(self, name: str = "trot", **overrides) -> GaitParams:
@@ -283,6 +308,24 @@ class Simulator:
         return tau_raw, jnp.clip(tau_raw, -self._limits, self._limits)
 
     # --------------------------------------------------------------- rollout
+    def _stepped_data_types(self, model: mjx.Model):
+        """Shapes and dtypes of ``mjx.step``'s output data (int64 indices under
+        ``jax_enable_x64``), so that the scan carry starts with them.
+
+        Tracing ``mjx.step`` takes seconds, so without x64 (where every field
+        already has the 32-bit dtype that ``mjx.step`` gives it; a test checks this)
+        it is skipped, and otherwise the result is kept per model leaf dtypes
+        (randomised models share the nominal structure).
+        """
+        if not jax.config.jax_enable_x64:
+            return self.init_data
+        key = (jax.config.jax_enable_x64,
+               tuple(jnp.result_type(x) for x in jax.tree.leaves(model)))
+        if key not in self._stepped_types:
+            self._stepped_types[key] = jax.eval_shape(
+                lambda m, d: mjx.step(m, d), model, self.init_data)
+        return self._stepped_types[key]
+
     def rollout(self, params: GaitParams, model: mjx.Model | None = None,
                 push: Push | None = None):
         """Simulate one gait; returns ``(RolloutLog, metrics dict)``.
@@ -301,10 +344,8 @@ class Simulator:
         push = no_push() if push is None else push
         cfg = self.config
         dtype = params.step_time.dtype
-        data0 = self.init_data
-        # Match the dtypes mjx.step produces (int64 indices under jax_enable_x64).
-        stepped = jax.eval_shape(lambda d: mjx.step(model, d), data0)
-        data0 = jax.tree.map(lambda x, s: jnp.asarray(x, s.dtype), data0, stepped)
+        data0 = jax.tree.map(lambda x, s: jnp.asarray(x, s.dtype), self.init_data,
+                             self._stepped_data_types(model))
         base0 = data0.xpos[self._base]
 
         step = mjx.step
@@ -326,8 +367,11 @@ class Simulator:
             q_des, qd_des, tau_ff = self.joint_commands(params, t)
             tau_raw, tau = self.pd_torques(q_des, qd_des, q, qd, tau_ff)
             data = data.replace(ctrl=data.ctrl.at[self._act].set(tau.astype(data.ctrl.dtype)))
-            sub_t = t + jnp.arange(cfg.control_decimation) * self.physics_dt
-            data, _ = jax.lax.scan(physics_step, data, sub_t)
+            if cfg.control_decimation == 1:  # no inner loop to trace, batch and compile
+                data, _ = physics_step(data, t)
+            else:
+                sub_t = t + jnp.arange(cfg.control_decimation) * self.physics_dt
+                data, _ = jax.lax.scan(physics_step, data, sub_t)
             base = data.xpos[self._base]
             rpy = quat_to_rpy(data.xquat[self._base])
             feet = data.geom_xpos[self._feet]
@@ -346,7 +390,9 @@ class Simulator:
             control_step = jax.checkpoint(control_step, prevent_cse=False,
                                           policy=jax.checkpoint_policies.dots_saveable)
         steps = jnp.arange(self.num_steps)
-        carry = (data0, jnp.asarray(False), base0)
+        zero = _zero_tied_to(dtype, params, model, push)
+        data0 = jax.tree.map(lambda x: x + zero.astype(x.dtype), data0)
+        carry = (data0, zero != 0, base0 + zero.astype(base0.dtype))
         window = cfg.truncation_window
         with mjx_grad.matmul_jvp_with_dots(cfg.dot_matmul_jvp):  # the scans trace mjx.step
             if window is None:

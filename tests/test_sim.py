@@ -172,6 +172,36 @@ def test_dot_product_jvp_keeps_values_and_gradients():
         assert np.any(np.asarray(out[True][1].step_length) != 0.0)
 
 
+@pytest.mark.parametrize("name", ["planar", "go1"])
+def test_initial_data_has_the_dtypes_mjx_step_gives(name):
+    """Without x64 a rollout starts its scan from the settled data as is (tracing
+    ``mjx.step`` once more only to read its dtypes costs a second of every compile)."""
+    from quad_jax.sim import mjx
+
+    sim = Simulator(load_robot(name), SimConfig(duration=0.1))
+    stepped = jax.eval_shape(lambda d: mjx.step(sim.model, d), sim.init_data)
+    types = jax.tree.map(lambda x: (x.shape, jnp.result_type(x)), sim.init_data)
+    assert types == jax.tree.map(lambda s: (s.shape, s.dtype), stepped)
+    assert sim._stepped_data_types(sim.model) is sim.init_data
+    with jax.enable_x64(True):  # int64 indices there: the dtypes are read once and kept
+        first = sim._stepped_data_types(sim.model)
+        assert first is sim._stepped_data_types(sim.model)
+
+
+def test_zero_tied_to_inputs_is_exactly_zero_and_follows_batching():
+    from quad_jax.sim import _zero_tied_to
+
+    tree = {"a": jnp.array([jnp.nan, 1.0]), "b": jnp.array(jnp.inf), "i": jnp.arange(3),
+            "empty": jnp.zeros((0,))}
+    zero = _zero_tied_to(jnp.float32, tree)
+    assert zero.dtype == jnp.float32 and float(zero) == 0.0
+    # Batched where an input is batched, with a (zero) tangent where an input has one.
+    batched = jax.vmap(lambda x: _zero_tied_to(jnp.float32, x))(jnp.array([1.0, jnp.nan]))
+    assert batched.shape == (2,) and np.all(np.asarray(batched) == 0.0)
+    _, tangent = jax.jvp(lambda x: _zero_tied_to(jnp.float32, x), (3.0,), (1.0,))
+    assert float(tangent) == 0.0
+
+
 def test_bad_sim_config_is_a_clear_error():
     with pytest.raises(ValueError, match="swing_type = 'spline'"):
         SimConfig(swing_type="spline")
