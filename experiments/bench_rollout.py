@@ -15,13 +15,17 @@ One invocation measures, on the same model, horizon and open-loop controls:
    timed interleaved (batch by batch, method order rotated every repeat), plus
    the ratios to ``native_2t`` and a check that MJX and native end states agree.
 2. Cold and warm compile time of a batched forward rollout (fresh persistent
-   compilation cache in a temp dir; two subprocesses).
+   compilation cache in a temp dir; two subprocesses), compiled as the library
+   does (``quad_jax.xla_options``: XLA's legacy CPU emitters for forward-only
+   rollouts) and, in two more subprocesses, with XLA's default emitters.
 3. Forward vs ``value_and_grad`` cost per step of the closed-loop
    ``Simulator.rollout`` (planner + IK + PD + ``mjx.step``), batch 16 vmapped,
    with the defaults ``SimConfig.remat="physics"`` and ``dot_matmul_jvp=True`` and,
    as baselines in the same interleaved group, ``remat=None`` (every intermediate
    stored) and ``dot_matmul_jvp=False`` (MJX's unrolled 3x3 products
-   differentiated as written).
+   differentiated as written). The headline pair uses XLA's default emitters for
+   both (the library's choice for gradients); the same pair with the legacy
+   emitters is timed alongside.
 4. Closed-loop ``Simulator.rollout`` throughput at several batch sizes.
 5. On a GPU (``jax.devices()[0].platform == 'gpu'``): MJX batches up to 16384.
 
@@ -155,7 +159,18 @@ def batch_tree(tree, batch: int):
                         tree)
 
 
-def make_open_loop_fn(mjx_model):
+def jit_with(fn, emitters: str = "library", differentiates: bool = False):
+    """``jax.jit`` with XLA's code emitters chosen as ``quad_jax.xla_options`` does
+    (``library``: legacy CPU emitters for forward-only rollouts, XLA's defaults where
+    MJX is differentiated) or the same for every function (``default`` / ``legacy``)."""
+    import jax
+    from quad_jax import xla_options
+
+    choice = "auto" if emitters == "library" else emitters
+    return jax.jit(fn, compiler_options=xla_options.compiler_options(differentiates, choice))
+
+
+def make_open_loop_fn(mjx_model, emitters: str = "library"):
     """``jit(vmap(rollout))``: scan ``mjx.step`` over ``ctrl[t]``; returns the final
     qpos, qvel and the qpos trajectory ``(B, H, nq)``."""
     import jax
@@ -169,12 +184,13 @@ def make_open_loop_fn(mjx_model):
         d, qpos = jax.lax.scan(step, data, ctrl)
         return d.qpos, d.qvel, qpos
 
-    return jax.jit(jax.vmap(open_loop_rollout))
+    return jit_with(jax.vmap(open_loop_rollout), emitters)
 
 
-def make_closed_loop_fns(sim):
+def make_closed_loop_fns(sim, emitters: str = "library"):
     """Batched closed-loop functions of a Simulator: forward distance, value_and_grad of
-    the distance w.r.t. the GaitParams, and the full metrics dict."""
+    the distance w.r.t. the GaitParams, and the full metrics dict (see :func:`jit_with`
+    for ``emitters``)."""
     import jax
 
     def closed_loop_distance(params):
@@ -184,9 +200,10 @@ def make_closed_loop_fns(sim):
         return sim.rollout(params)[1]
 
     return {
-        "forward": jax.jit(jax.vmap(closed_loop_distance)),
-        "value_and_grad": jax.jit(jax.vmap(jax.value_and_grad(closed_loop_distance))),
-        "metrics": jax.jit(jax.vmap(closed_loop_metrics)),
+        "forward": jit_with(jax.vmap(closed_loop_distance), emitters),
+        "value_and_grad": jit_with(jax.vmap(jax.value_and_grad(closed_loop_distance)),
+                                   emitters, differentiates=True),
+        "metrics": jit_with(jax.vmap(closed_loop_metrics), emitters),
     }
 
 
@@ -211,6 +228,11 @@ def make_sim(robot_name: str, duration: float, **sim_config):
 # and MJX's unrolled 3x3 products differentiated as written (SimConfig.dot_matmul_jvp off).
 GRAD_BASELINE = "value_and_grad_stored"
 GRAD_UNROLLED = "value_and_grad_unrolled_jvp"
+# Forward and value_and_grad both with XLA's legacy CPU emitters; "forward" itself is
+# compiled like the library's value_and_grad (XLA's defaults), so that the headline
+# ratio compares one code generator with itself.
+FORWARD_LEGACY = "forward_legacy_emitters"
+GRAD_LEGACY = "value_and_grad_legacy_emitters"
 
 
 def compile_timed(jitted, *args):
@@ -262,20 +284,23 @@ def worker_compile(cfg: dict) -> None:
     b = cfg["batch"]
     for what in cfg["what"]:
         t1 = time.perf_counter()
+        emitters = cfg.get("emitters", "library")
         if what == "closed_loop":
             sim = make_sim(cfg["robot"], cfg["cl_duration"])
-            fn, args = make_closed_loop_fns(sim)["metrics"], (gait_batch(sim, b),)
+            fn, args = make_closed_loop_fns(sim, emitters)["metrics"], (gait_batch(sim, b),)
             desc = (f"vmapped closed-loop Simulator.rollout (all metrics), batch {b}, "
                     f"{sim.num_steps} steps")
         else:
             robot, d0, _, ctrl = make_problem(cfg["robot"], b, cfg["horizon"])
             model = mjx.put_model(robot.mj_model, impl="jax")
             data = batch_tree(mjx.put_data(robot.mj_model, d0, impl="jax"), b)
-            fn, args = make_open_loop_fn(model), (data, jax.numpy.asarray(ctrl, "float32"))
+            fn = make_open_loop_fn(model, emitters)
+            args = (data, jax.numpy.asarray(ctrl, "float32"))
             desc = f"vmapped open-loop scan of mjx.step, batch {b}, {cfg['horizon']} steps"
         setup = time.perf_counter() - t1
         _, timing = compile_timed(fn, *args)
-        out["functions"][what] = dict(timing, setup_s=setup, description=desc)
+        out["functions"][what] = dict(timing, setup_s=setup, description=desc,
+                                      emitters=emitters)
     emit("result", out)
 
 
@@ -342,7 +367,9 @@ def worker_grad(cfg: dict) -> None:
 
     enable_cache(cfg["cache_dir"])
     sim = make_sim(cfg["robot"], cfg["cl_duration"])
-    fns = make_closed_loop_fns(sim)
+    fns = make_closed_loop_fns(sim, "default")
+    legacy = make_closed_loop_fns(sim, "legacy")
+    fns[FORWARD_LEGACY], fns[GRAD_LEGACY] = legacy["forward"], legacy["value_and_grad"]
     fns[GRAD_BASELINE] = make_closed_loop_fns(
         make_sim(cfg["robot"], cfg["cl_duration"], remat=None))["value_and_grad"]
     fns[GRAD_UNROLLED] = make_closed_loop_fns(
@@ -350,12 +377,13 @@ def worker_grad(cfg: dict) -> None:
     b = cfg["grad_batch"]
     args = (gait_batch(sim, b),)
     jobs, compiles = {}, {}
-    for name in ("forward", "value_and_grad", GRAD_BASELINE, GRAD_UNROLLED):
+    for name in ("forward", "value_and_grad", GRAD_BASELINE, GRAD_UNROLLED, FORWARD_LEGACY,
+                 GRAD_LEGACY):
         exe, timing = compile_timed(fns[name], *args)
         out = jax.block_until_ready(exe(*args))  # warm-up
         jobs[name] = exe
         compiles[name] = dict(timing, batch=b)
-        if name != "forward":
+        if "value_and_grad" in name:
             compiles[name]["grad_finite"] = bool(all(
                 np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(out[1])))
     emit("ready", {"compile": compiles, "num_steps": sim.num_steps,
@@ -564,8 +592,15 @@ def run(args) -> dict:
             "warm_total_s": warm["functions"][main_fn]["total_s"],
             "definition": "total_s = trace+lower (lower_s) + XLA compile or cache load "
                           "(compile_s), in a fresh subprocess; import and model set-up "
-                          "excluded (import_s, setup_s)",
+                          "excluded (import_s, setup_s); emitters 'library' = "
+                          "quad_jax.xla_options' choice",
         }
+        # The same forward rollout with XLA's default emitters, in its own subprocesses
+        # (its cache entries differ, so the first one is cold too).
+        dcfg = dict(ccfg, what=[main_fn], emitters="default")
+        log("cold + warm compile subprocesses with XLA's default emitters ...")
+        for which in ("cold", "warm"):
+            result["compile"][which + "_xla_default_emitters"] = run_compile_worker(dcfg)
 
         # ------------------------------------------------------- 1. physics: set-up + compile
         bmax = max(batches)
@@ -802,6 +837,17 @@ def run(args) -> dict:
                 grad["ratio_per_step_unrolled_jvp"] = (unrolled["median_wall_s"]
                                                        / fw["median_wall_s"])
                 grad["speedup_vs_unrolled_jvp"] = unrolled["median_wall_s"] / vg["median_wall_s"]
+                fl, vl = grad[FORWARD_LEGACY], grad[GRAD_LEGACY]
+                grad["emitters"] = ("forward and value_and_grad with XLA's default CPU "
+                                    "emitters (the library's choice for value_and_grad); "
+                                    "*_legacy_emitters: both with the legacy emitters (the "
+                                    "library's choice for forward-only rollouts)")
+                grad["ratio_per_step_legacy_emitters"] = vl["median_wall_s"] / fl["median_wall_s"]
+                grad["ratio_per_step_vs_library_forward"] = (vg["median_wall_s"]
+                                                             / fl["median_wall_s"])
+                grad["legacy_emitters_speedup_forward"] = fw["median_wall_s"] / fl["median_wall_s"]
+                grad["legacy_emitters_speedup_value_and_grad"] = (vg["median_wall_s"]
+                                                                  / vl["median_wall_s"])
             except (RuntimeError, OSError) as err:
                 grad["error"] = str(err)
             gradw.close()
@@ -923,12 +969,18 @@ def table(result) -> str:
     c = result["compile"]
     lines.append("Compile (trace+lower + compile, fresh subprocess, batch "
                  f"{c['batch']}):")
-    for what, cold in c["cold"]["functions"].items():
-        warm = c["warm"]["functions"][what]
-        lines.append(f"  {what:12s} cold {cold['total_s']:6.1f} s (lower {cold['lower_s']:.1f} + "
-                     f"compile {cold['compile_s']:.1f}; CPU {cold['cpu_s']:.1f} s)   warm "
-                     f"{warm['total_s']:5.1f} s (lower {warm['lower_s']:.1f} + load "
-                     f"{warm['compile_s']:.1f}; CPU {warm['cpu_s']:.1f} s)")
+    runs = [("", c["cold"], c["warm"])]
+    if "cold_xla_default_emitters" in c:
+        runs.append((" (XLA default emitters)", c["cold_xla_default_emitters"],
+                     c["warm_xla_default_emitters"]))
+    for label, cold_run, warm_run in runs:
+        for what, cold in cold_run["functions"].items():
+            warm = warm_run["functions"][what]
+            lines.append(f"  {what + label:12s} cold {cold['total_s']:6.1f} s (lower "
+                         f"{cold['lower_s']:.1f} + compile {cold['compile_s']:.1f}; CPU "
+                         f"{cold['cpu_s']:.1f} s)   warm {warm['total_s']:5.1f} s (lower "
+                         f"{warm['lower_s']:.1f} + load {warm['compile_s']:.1f}; CPU "
+                         f"{warm['cpu_s']:.1f} s)")
     g = result["grad"]
     lines.append(f"Closed-loop forward vs value_and_grad (batch {g['batch']}, "
                  f"{g['num_steps']} steps):")
@@ -952,6 +1004,16 @@ def table(result) -> str:
                 lines.append(f"  baseline: {what} {g[name]['median_wall_s'] * 1e3:8.1f} ms; "
                              f"ratio {g['ratio_per_step_' + suffix]:.2f}x; {default} is "
                              f"{g['speedup_vs_' + suffix]:.2f}x faster")
+        if GRAD_LEGACY in g:
+            lines.append(
+                f"  legacy emitters: forward {g[FORWARD_LEGACY]['median_wall_s'] * 1e3:.1f} ms "
+                f"({g['legacy_emitters_speedup_forward']:.2f}x faster, compile "
+                f"{g[FORWARD_LEGACY + '_compile']['total_s']:.1f} s), value_and_grad "
+                f"{g[GRAD_LEGACY]['median_wall_s'] * 1e3:.1f} ms "
+                f"({g['legacy_emitters_speedup_value_and_grad']:.2f}x faster, compile "
+                f"{g[GRAD_LEGACY + '_compile']['total_s']:.1f} s); ratio "
+                f"{g['ratio_per_step_legacy_emitters']:.2f}x; library's value_and_grad / "
+                f"library's forward {g['ratio_per_step_vs_library_forward']:.2f}x")
     else:
         lines.append(f"  value_and_grad not measured ({g.get('skipped') or g.get('error')})")
     cl = result["closed_loop"]

@@ -111,8 +111,10 @@ def score_gaits(opt, gaits: list, num_models: int, seed: int, chunk: int = 8) ->
     import jax
     import jax.numpy as jnp
 
+    from quad_jax import xla_options
+
     loss = opt.make_loss(num_models)
-    score = jax.jit(jax.vmap(loss, in_axes=(0, None)))
+    score = xla_options.jit(jax.vmap(loss, in_axes=(0, None)))
     key, parts = jax.random.PRNGKey(seed), []
     for start in range(0, len(gaits), chunk):
         sub = list(gaits[start:start + chunk])

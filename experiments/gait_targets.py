@@ -35,7 +35,7 @@ if str(ROOT) not in sys.path:
 def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
     import jax
 
-    from quad_jax import baselines
+    from quad_jax import baselines, xla_options
     from quad_jax.optimize import GaitOptimizer
     from quad_jax.run import select_best, verify_gaits
     from quad_jax.sim import energy_breakdown
@@ -58,7 +58,7 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
                        "gait": {k: float(getattr(g.best_params, k)) for k in
                                 ("step_time", "step_length", "step_height")}}
     verification, sim_eval = verify_gaits(cfg, opt, gaits)
-    nominal = jax.jit(sim_eval.rollout)
+    nominal = xla_options.jit(sim_eval.rollout)
     for name, v in verification.items():
         out[name]["verification"] = v
         # where the energy goes, on the nominal model without pushes

@@ -105,6 +105,7 @@ def main(argv=None) -> int:
 
     import jax
 
+    from quad_jax import xla_options
     from quad_jax.cache import enable_compilation_cache
     from quad_jax.config import gait_params, load_gait_file
     from quad_jax.optimize import GaitOptimizer
@@ -122,7 +123,7 @@ def main(argv=None) -> int:
     for path in args.gait:
         gaits[Path(path).parent.name or Path(path).stem] = gait_params(
             load_gait_file(path).gait, dtype=opt.start_gait.step_time.dtype)
-    agreement = jax.jit(make_agreement(opt.loss, args.pairs, sigma))
+    agreement = xla_options.jit(make_agreement(opt.loss, args.pairs, sigma), differentiates=True)
     result = {"config": cfg.model_dump(), "pairs": args.pairs, "sigma": sigma,
               "draws": args.draws, "gaits": {}}
     t0 = time.perf_counter()

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from quad_jax import xla_options
 from quad_jax.optimize import GaitOptimizer
 from quad_jax.planner import GaitParams
 
@@ -35,7 +36,7 @@ class BaselineResult(NamedTuple):
 
 
 def _population_loss(opt: GaitOptimizer):
-    return jax.jit(jax.vmap(lambda th, key: opt.loss(th, key)[0], in_axes=(0, None)))
+    return xla_options.jit(jax.vmap(lambda th, key: opt.loss(th, key)[0], in_axes=(0, None)))
 
 
 def cmaes(opt: GaitOptimizer, budget: int, population: int = 16, sigma: float = 0.5,
@@ -116,7 +117,7 @@ def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64,
     points = grid_points(opt, per_axis)
     base = opt.start_gait
     loss = opt.make_loss(k)
-    score = jax.jit(jax.vmap(lambda p, key: loss(p, key)[0], in_axes=(0, None)))
+    score = xla_options.jit(jax.vmap(lambda p, key: loss(p, key)[0], in_axes=(0, None)))
     key = opt.iteration_key(0)  # one set of models for the whole grid (common random numbers)
     best_value, best_params, used, curve, improved = math.inf, base, 0, [], []
     for start in range(0, len(points), chunk):
@@ -144,6 +145,6 @@ def default_gait(opt: GaitOptimizer, tutorial: bool = True) -> BaselineResult:
     params = opt.sim.default_gait("trot", step_time=1.0, step_length=0.06, step_height=0.05) \
         if tutorial else opt.start_gait
     loss = opt.make_loss(opt.cfg.randomization.num_models)
-    value = float(jax.jit(lambda p: loss(p, opt.iteration_key(0))[0])(params))
+    value = float(xla_options.jit(lambda p: loss(p, opt.iteration_key(0))[0])(params))
     n = opt.cfg.randomization.num_models
     return BaselineResult("default", params, value, [(n, value)], [(n, params)])

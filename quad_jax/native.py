@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from quad_jax import xla_options
 from quad_jax.planner import GaitParams
 from quad_jax.sim import Push, RolloutLog, Simulator, rollout_metrics
 
@@ -57,7 +58,7 @@ def compiled_rollout(sim: Simulator, params: GaitParams, push: Push | None = Non
     fns = _ROLLOUT_CACHE.setdefault(sim, {})
     key = _aval_key((params, push))
     if key not in fns:
-        fns[key] = jax.jit(sim.rollout).lower(params, None, push).compile()
+        fns[key] = xla_options.jit(sim.rollout).lower(params, None, push).compile()
     return fns[key]
 
 

@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from quad_jax import estimators, parallel
+from quad_jax import estimators, parallel, xla_options
 from quad_jax.evaluate import make_gait_loss
 from quad_jax.objectives import Objective, ObjectiveWeights
 from quad_jax.optimize_config import OptimizeConfig
@@ -229,7 +229,9 @@ class GaitOptimizer:
         n_dev = len(jax.devices())
         if cfg.population.shard and n_dev > 1 and cfg.population.size % n_dev == 0:
             self.mesh = parallel.batch_mesh()
-        self._step = jax.jit(self._step_impl)
+        # Zeroth order only evaluates rollouts; the others backpropagate through MJX.
+        self._step = xla_options.jit(self._step_impl,
+                                     differentiates=est.name != "zeroth_order")
         pop = cfg.population
         self._select = jax.jit(lambda th, st, v, k: select_population(
             th, st, v, k, pop.select_fraction, pop.select_jitter))

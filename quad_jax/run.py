@@ -25,6 +25,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from quad_jax import config as gait_config
+from quad_jax import xla_options
 from quad_jax.evaluate import make_verification, summarize_verification
 from quad_jax.optimize import GaitOptimizer, build_simulator, push_ranges_from_config
 from quad_jax.optimize_config import OptimizeConfig, dump_config
@@ -54,7 +55,8 @@ def select_best(opt: GaitOptimizer, state, num_models: int, seed: int):
     loss = opt.make_loss(num_models)
     candidates = opt.candidates(state)
     key = jax.random.PRNGKey(seed)
-    scores, _ = jax.jit(jax.vmap(lambda th: loss(opt.space.to_params(th), key)))(candidates)
+    scores, _ = xla_options.jit(jax.vmap(lambda th: loss(opt.space.to_params(th), key)))(
+        candidates)
     scores = np.asarray(scores, dtype=float)
     scores = np.where(np.isfinite(scores), scores, np.inf)
     i = int(np.argmin(scores))
@@ -66,7 +68,8 @@ def verify_gaits(cfg: OptimizeConfig, opt: GaitOptimizer, gaits: dict) -> tuple:
     ev = cfg.evaluation
     sim = build_simulator(cfg, duration=ev.seconds, robot=opt.sim.robot)
     pushes = push_ranges_from_config(ev.push, sim)
-    verify = jax.jit(make_verification(sim, opt.objective, opt.ranges, pushes, ev.num_rollouts))
+    verify = xla_options.jit(make_verification(sim, opt.objective, opt.ranges, pushes,
+                                               ev.num_rollouts))
     key = jax.random.PRNGKey(ev.seed)
     out = {}
     for name, params in gaits.items():
@@ -113,7 +116,7 @@ def write_plots(opt: GaitOptimizer, history: list, best, out_dir: Path, sim_eval
     files["foot_trajectories"] = str(plots.plot_foot_trajectories(
         np.asarray(t), np.asarray(feet)[..., [0, -1]], out_dir / "foot_trajectories.png",
         title="Optimised foot trajectories relative to the hips"))
-    log, _ = jax.jit(sim_eval.rollout)(best)
+    log, _ = xla_options.jit(sim_eval.rollout)(best)
     log_dict = jax.tree.map(np.asarray, log)._asdict()
     files.update(simulate.write_plots(log_dict, sim_eval, out_dir, best))
     return files, log_dict

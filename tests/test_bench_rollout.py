@@ -53,6 +53,10 @@ def test_bench_rollout_quick(tmp_path):
 
     comp = res["compile"]
     assert comp["cold_total_s"] > 0 and comp["warm_total_s"] > 0
+    for which in ("cold", "warm"):  # the same function with XLA's default emitters
+        other = comp[which + "_xla_default_emitters"]["functions"][comp["headline_function"]]
+        assert other["total_s"] > 0 and other["emitters"] == "default"
+        assert comp[which]["functions"][comp["headline_function"]]["emitters"] == "library"
     assert res["closed_loop"]["per_batch"]["1"]["median_steps_per_s"] > 0
     assert "ratio_per_step" in res["grad"]
 
