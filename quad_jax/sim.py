@@ -319,8 +319,7 @@ class Simulator:
         """
         if not jax.config.jax_enable_x64:
             return self.init_data
-        key = (jax.config.jax_enable_x64,
-               tuple(jnp.result_type(x) for x in jax.tree.leaves(model)))
+        key = tuple(jnp.result_type(x) for x in jax.tree.leaves(model))
         if key not in self._stepped_types:
             self._stepped_types[key] = jax.eval_shape(
                 lambda m, d: mjx.step(m, d), model, self.init_data)
