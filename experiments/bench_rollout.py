@@ -163,11 +163,10 @@ def jit_with(fn, emitters: str = "library", differentiates: bool = False):
     """``jax.jit`` with XLA's code emitters chosen as ``quad_jax.xla_options`` does
     (``library``: legacy CPU emitters for forward-only rollouts, XLA's defaults where
     MJX is differentiated) or the same for every function (``default`` / ``legacy``)."""
-    import jax
     from quad_jax import xla_options
 
     choice = "auto" if emitters == "library" else emitters
-    return jax.jit(fn, compiler_options=xla_options.compiler_options(differentiates, choice))
+    return xla_options.jit(fn, differentiates=differentiates, choice=choice)
 
 
 def make_open_loop_fn(mjx_model, emitters: str = "library"):

@@ -65,11 +65,12 @@ def compiler_options(differentiates: bool = False, choice: str | None = None) ->
     return None
 
 
-def jit(fun, *, differentiates: bool = False, **jit_kwargs):
+def jit(fun, *, differentiates: bool = False, choice: str | None = None, **jit_kwargs):
     """``jax.jit(fun, **jit_kwargs)`` with :func:`compiler_options`.
 
     Call it after the JAX devices are set up (it queries the default backend).
     """
     import jax
 
-    return jax.jit(fun, compiler_options=compiler_options(differentiates), **jit_kwargs)
+    return jax.jit(fun, compiler_options=compiler_options(differentiates, choice),
+                   **jit_kwargs)
