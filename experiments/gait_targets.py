@@ -68,7 +68,8 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
             "cost_of_transport": float(metrics["cost_of_transport"]),
             **{k: float(x) for k, x in parts.items()}}
     out["optimiser"]["gait"] = {k: float(getattr(best, k)) for k in
-                                ("step_time", "step_length", "step_height", "z_base", "duty")}
+                                ("step_time", "step_length", "step_height", "z_base", "duty",
+                                 "penetration", "axial_support")}
     return out
 
 

@@ -8,7 +8,7 @@ The tutorial's format is accepted as is::
 
 Optional gait keys: ``name`` (a named gait supplying offsets and duty),
 ``duty``, ``swing`` (``sine`` | ``bezier``), ``swing_controls`` (list of
-``[x, lift]`` interior Bezier points), ``penetration``.
+``[x, lift]`` interior Bezier points), ``penetration``, ``axial_support``.
 """
 
 from __future__ import annotations
@@ -53,7 +53,8 @@ class GaitConfig(_Strict):
     phase_offset: list[float] | None = Field(None, min_length=4, max_length=4)
     swing: Literal["sine", "bezier"] = "sine"
     swing_controls: list[list[float]] | None = Field(None, min_length=1)
-    penetration: float = Field(0.0, ge=0.0)
+    penetration: float = 0.0  # may be negative (a shallower mid-stance); reach is checked
+    axial_support: float = Field(0.0, ge=-2.0, le=2.0)
 
     @pydantic.field_validator("name")
     @classmethod
@@ -111,6 +112,13 @@ def check_gait_reachable(gait: GaitConfig, l1: float, l2: float) -> None:
             f"stance end point is {corner:.4f} m from the hip, beyond l1+l2 = {r_max:.4f} m "
             f"(allowed step_length <= {2 * math.sqrt(max(r_max**2 - gait.z_base**2, 0)):.4f} m)"
         )
+    deepest = gait.z_base + gait.penetration
+    if not r_min < deepest < r_max:
+        raise ValueError(
+            f"gait.penetration = {gait.penetration} m puts the mid-stance foot {deepest:.4f} m "
+            f"below the hip at z_base {gait.z_base} m: allowed z_base + penetration in "
+            f"({r_min:.4f}, {r_max:.4f}) m"
+        )
     lifted = gait.z_base - gait.step_height
     if lifted <= r_min:
         raise ValueError(
@@ -166,7 +174,8 @@ def gait_params(gait: GaitConfig, dtype=None) -> GaitParams:
     offsets, duty = gait.resolved_offsets_and_duty()
     controls = None if gait.swing_controls is None else np.asarray(gait.swing_controls)
     return GaitParams.create(gait.step_time, gait.step_length, gait.step_height, gait.z_base,
-                             duty, offsets, controls, gait.penetration, dtype=dtype)
+                             duty, offsets, controls, gait.penetration, gait.axial_support,
+                             dtype=dtype)
 
 
 def leg_geometry(leg: LegConfig) -> LegGeometry:
@@ -185,6 +194,7 @@ def gait_config_from_params(params: GaitParams, swing: str = "bezier") -> GaitCo
         swing=swing,
         swing_controls=[[float(v) for v in row] for row in np.asarray(params.swing_controls)],
         penetration=to_float(params.penetration),
+        axial_support=to_float(params.axial_support),
     )
 
 

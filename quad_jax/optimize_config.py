@@ -58,6 +58,7 @@ class GaitStart(_Section):
     step_height: float | None = Field(None, ge=0.0)
     z_base: float | None = Field(None, gt=0.0)
     duty: float | None = Field(None, gt=0.0, lt=1.0)
+    axial_support: float | None = Field(None, ge=-2.0, le=2.0)
 
 
 class BoundsSection(_Section):
@@ -67,6 +68,7 @@ class BoundsSection(_Section):
     z_base: Range | None = None
     duty: Range | None = None
     penetration: Range | None = None
+    axial_support: Range | None = None
     swing_x: Range | None = None
     swing_lift: Range | None = None
 

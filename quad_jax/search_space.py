@@ -23,9 +23,10 @@ import numpy as np
 from quad_jax import kinematics
 from quad_jax.planner import GaitParams, LegGeometry
 
-SCALAR_FIELDS = ("step_time", "step_length", "step_height", "z_base", "duty", "penetration")
+SCALAR_FIELDS = ("step_time", "step_length", "step_height", "z_base", "duty", "penetration",
+                 "axial_support")
 ALWAYS_OPTIMISED = ("step_length", "step_height", "swing_controls")
-OPTIONAL_FIELDS = ("step_time", "duty", "z_base", "penetration", "offsets")
+OPTIONAL_FIELDS = ("step_time", "duty", "z_base", "penetration", "axial_support", "offsets")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +50,9 @@ class SearchBounds:
     # length nearly constant (the hip vaults over the foot). It did not lower the planar
     # trot's cost of transport in experiments/gait_targets.py, so it is off by default.
     penetration: Bounds = Bounds(-0.01, 0.03)
+    # Lean of the weight feed-forward (0 straight down, 1 along the leg); the start
+    # gait's 0 lies inside, so its sigmoid is not saturated.
+    axial_support: Bounds = Bounds(-0.5, 1.5)
     swing_x: Bounds = Bounds(-0.7, 0.7)  # interior control points, step lengths
     swing_lift: Bounds = Bounds(0.0, 1.5)  # interior control points, step heights
 
@@ -67,7 +71,7 @@ class SearchSpace:
       bounds: field bounds.
       optimise: optional fields to optimise in addition to step length, step
         height and the swing control points (any of ``step_time``, ``duty``,
-        ``z_base``, ``penetration``, ``offsets``).
+        ``z_base``, ``penetration``, ``axial_support``, ``offsets``).
 
     Raises:
       ValueError: unknown field names, empty/inverted bounds, or bounds whose

@@ -269,37 +269,48 @@ class Simulator:
         stance = gaits.in_stance(gaits.leg_phases(t, params.step_time, params.offsets),
                                  params.duty).astype(q_des.dtype)
         stance = alpha * stance + (1.0 - alpha)  # all four feet carry the body at start-up
-        return q_des, qd_des, self.weight_feedforward(q_des, stance)
+        return q_des, qd_des, self.weight_feedforward(q_des, stance, params.axial_support)
 
-    def weight_feedforward(self, q, stance):
+    def weight_feedforward(self, q, stance, axial=0.0):
         """Joint torques ``(J,)`` with which the ``stance`` legs carry the body's weight.
 
-        The foot of a stance leg pushes the ground down (+z in the hip frame) with
-        its share ``W`` of the weight, so ``tau = J^T [0, 0, W] = W dz/dq``; the
-        gradient of the foot's depth is written out in closed form (cheap to
-        compile inside ``jax.grad``).
+        The foot of a stance leg at ``(x, y, z)`` in the hip frame pushes the ground
+        with ``f = W [axial x / z, 0, 1]``: its share ``W`` of the weight downwards
+        (+z) and, for ``axial`` 1, the horizontal part that puts the force on the
+        hip-foot line (no hip pitch torque, the knee alone holds the leg's length);
+        0 pushes straight down. ``tau = J^T f = W (dz/dq + axial (x / z) dx/dq)``,
+        the gradients written out in closed form (cheap to compile in ``jax.grad``).
 
         Args:
           q: joint angles ``(J,)`` (spec order).
           stance: per-leg weight share ``(4,)`` (1 = on the ground, 0 = swinging).
+          axial: the force's lean, ``GaitParams.axial_support``.
         """
         g = self.geometry
         share = self.total_mass * GRAVITY * stance / jnp.maximum(jnp.sum(stance), 1.0)
         q_legs = q.reshape(gaits.NUM_LEGS, -1)
         hip, knee = q_legs[:, -2], q_legs[:, -1]
-        # Planar depth z = l1 cos q1 + l2 cos(q1 + q2) (pitch_axis only flips x).
-        dz_hip = -(g.l1 * jnp.sin(hip) + g.l2 * jnp.sin(hip + knee))
-        dz_knee = -g.l2 * jnp.sin(hip + knee)
+        # Planar depth zp = l1 cos q1 + l2 cos(q1 + q2) and x = l1 sin q1 + l2 sin(q1 + q2)
+        # (pitch_axis flips the sign of x and of dx/dq alike: x dx/dq is unchanged).
+        x = g.l1 * jnp.sin(hip) + g.l2 * jnp.sin(hip + knee)
+        zp = g.l1 * jnp.cos(hip) + g.l2 * jnp.cos(hip + knee)
+        dz_hip, dz_knee = -x, -g.l2 * jnp.sin(hip + knee)
+        dx_hip, dx_knee = zp, g.l2 * jnp.cos(hip + knee)
         if g.abduction_offset is None:
+            z = zp
             grad_z = jnp.stack([dz_hip, dz_knee], axis=-1)
+            grad_x = jnp.stack([dx_hip, dx_knee], axis=-1)
         else:
-            # z = zp cos q0 - d sin q0 with zp the planar depth.
+            # z = zp cos q0 - d sin q0; x does not depend on the abduction angle q0.
             abd = q_legs[:, 0]
             d = jnp.asarray(gaits.LEG_SIDES, q.dtype) * g.abduction_offset
-            zp = g.l1 * jnp.cos(hip) + g.l2 * jnp.cos(hip + knee)
             c, s = jnp.cos(abd), jnp.sin(abd)
+            z = zp * c - d * s
             grad_z = jnp.stack([-zp * s - d * c, c * dz_hip, c * dz_knee], axis=-1)
-        return (share[:, None] * grad_z).reshape(-1)
+            grad_x = jnp.stack([jnp.zeros_like(x), dx_hip, dx_knee], axis=-1)
+        # z stays well below the hip for reachable stance targets (workspace check)
+        lean = (axial * x / jnp.maximum(z, 1e-3))[:, None]
+        return (share[:, None] * (grad_z + lean * grad_x)).reshape(-1)
 
     def pd_torques(self, q_des, qd_des, q, qd, tau_ff=0.0):
         """``Kp angle_diff(q_des, q) + Kd (qd_des - qd) + tau_ff``, raw and limited."""

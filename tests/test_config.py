@@ -99,7 +99,7 @@ def test_write_then_load_round_trip_bezier(tmp_path):
     controls = np.asarray(P.GaitParams.create().swing_controls) + rng.normal(0, 0.05, (8, 2))
     params = P.GaitParams.create(step_time=0.55, step_length=0.09, step_height=0.07,
                                  z_base=0.41, duty=0.62, offsets=(0.0, 0.5, 0.25, 0.75),
-                                 swing_controls=controls, penetration=0.004)
+                                 swing_controls=controls, penetration=-0.004, axial_support=0.7)
     leg = C.LegConfig(l1=0.26, l2=0.24)
     path = C.write_gait_file(tmp_path / "sub" / "opt.yaml", params, swing="bezier", leg=leg)
     assert path.is_file()
@@ -107,6 +107,13 @@ def test_write_then_load_round_trip_bezier(tmp_path):
     assert cfg.gait.swing == "bezier"
     assert cfg.leg == leg
     _assert_params_equal(C.gait_params(cfg.gait), params, atol=1e-7)
+
+
+def test_penetration_and_axial_support_are_checked(tmp_path):
+    path = _write(tmp_path, _edit(penetration="0.2"))
+    _assert_error(path, r"gait\.penetration = 0\.2 m", r"z_base \+ penetration in")
+    path = _write(tmp_path, _edit(axial_support="3.0"))
+    _assert_error(path, r"gait\.axial_support", r"less than or equal to 2", r"3\.0")
 
 
 def test_round_trip_wraps_negative_offsets(tmp_path):

@@ -220,6 +220,23 @@ def test_penetration_is_an_optional_bounded_field():
     assert cfg.search_space.bounds.penetration == [0.0, 0.02]
 
 
+def test_axial_support_is_an_optional_bounded_field():
+    from quad_jax.planner import GaitParams, LegGeometry
+    from quad_jax.search_space import SearchSpace
+
+    base = GaitParams.create(z_base=0.45)
+    assert "axial_support" not in SearchSpace(base, LegGeometry()).fields
+    space = SearchSpace(base, LegGeometry(), optimise=("axial_support",))
+    theta = space.initial_population(jax.random.PRNGKey(0), 64, spread=5.0)
+    lean = np.asarray(jax.vmap(space.to_params)(theta).axial_support)
+    assert lean.min() >= -0.5 - 1e-6 and lean.max() <= 1.5 + 1e-6 and lean.std() > 0.2
+    # the start gait's 0 maps to an unsaturated theta, so gradients can move it
+    assert abs(float(space.from_params(base)["axial_support"])) < 2.0
+    cfg = load_optimize_config(None, ["search_space.optimise=[axial_support]",
+                                      "search_space.bounds.axial_support=[0.0, 1.0]"])
+    assert GaitOptimizer(cfg).space.bounds.axial_support.high == 1.0
+
+
 def test_selection_restarts_the_worst_candidates_from_the_best():
     theta = {"a": jnp.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]),
              "b": jnp.array([10.0, 11.0, 12.0, 13.0])}

@@ -213,8 +213,9 @@ def test_bad_sim_config_is_a_clear_error():
         SimConfig(duration=1.0, warmup=2.0)
 
 
+@pytest.mark.parametrize("axial", [0.0, 1.0, 0.4])
 @pytest.mark.parametrize("name", ["planar", "go1"])
-def test_weight_feedforward_is_jacobian_transpose_of_the_weight(name):
+def test_weight_feedforward_is_jacobian_transpose_of_the_weight(name, axial):
     from quad_jax import gaits, kinematics
 
     sim = Simulator(load_robot(name), SimConfig(duration=0.1))
@@ -222,7 +223,7 @@ def test_weight_feedforward_is_jacobian_transpose_of_the_weight(name):
     q = jnp.asarray(sim._q_settled) + 0.1 * jax.random.normal(jax.random.PRNGKey(0),
                                                                 sim._q_settled.shape)
     stance = jnp.array([1.0, 0.0, 0.0, 1.0])
-    tau = np.asarray(sim.weight_feedforward(q, stance))
+    tau = np.asarray(sim.weight_feedforward(q, stance, axial))
     share = sim.total_mass * 9.81 / 2.0
     q_legs = q.reshape(4, -1)
     for leg in range(4):
@@ -233,7 +234,12 @@ def test_weight_feedforward_is_jacobian_transpose_of_the_weight(name):
             fk = lambda qq: kinematics.spatial_forward_kinematics(  # noqa: E731
                 qq, g.l1, g.l2, gaits.LEG_SIDES[leg] * g.abduction_offset, g.pitch_axis[leg])
         jac = np.asarray(kinematics.leg_jacobian(fk, q_legs[leg]))
+        foot = np.asarray(fk(q_legs[leg]))
         force = np.zeros(jac.shape[0])
         force[-1] = share * float(stance[leg])
+        force[0] = axial * force[-1] * foot[0] / foot[-1]  # leaning along the hip-foot line
         n = q_legs.shape[1]
-        np.testing.assert_allclose(tau[leg * n:(leg + 1) * n], jac.T @ force, rtol=1e-5, atol=1e-5)
+        leg_tau = tau[leg * n:(leg + 1) * n]
+        np.testing.assert_allclose(leg_tau, jac.T @ force, rtol=1e-5, atol=1e-5)
+        if axial == 1.0 and g.abduction_offset is None and stance[leg]:
+            assert abs(leg_tau[0]) < 1e-4 * abs(leg_tau[1])  # through the hip: no hip torque
