@@ -23,7 +23,7 @@ initial_gait:            # start from a hand-picked trot (the robot's stance dep
 
 search_space:
   # step_length, step_height and the Bezier swing are always optimised
-  optimise: [step_time, duty, z_base]   # also allowed: penetration, offsets
+  optimise: [step_time, duty, z_base, axial_support]   # also allowed: penetration, offsets
   bounds: {}             # robot-scaled defaults; e.g. step_time: [0.25, 0.8]
 
 objective:

@@ -79,7 +79,7 @@ class BoundsSection(_Section):
 
 
 class SearchSection(_Section):
-    optimise: list[str] = ["step_time", "duty", "z_base"]
+    optimise: list[str] = ["step_time", "duty", "z_base", "axial_support"]
     bounds: BoundsSection = BoundsSection()
 
     @field_validator("optimise")
