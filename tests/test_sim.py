@@ -243,3 +243,9 @@ def test_weight_feedforward_is_jacobian_transpose_of_the_weight(name, axial):
         np.testing.assert_allclose(leg_tau, jac.T @ force, rtol=1e-5, atol=1e-5)
         if axial == 1.0 and g.abduction_offset is None and stance[leg]:
             assert abs(leg_tau[0]) < 1e-4 * abs(leg_tau[1])  # through the hip: no hip torque
+    # differentiated inside every first-order gradient (the lean is an optimised field)
+    from jax.test_util import check_grads
+
+    check_grads(jax.jit(lambda qq, a: sim.weight_feedforward(qq, stance, a)),
+                (q, jnp.float32(axial)), order=1, modes=("fwd", "rev"), eps=1e-3,
+                atol=2e-2, rtol=2e-2)
