@@ -61,7 +61,8 @@ class SimConfig:
         many control steps (truncated backpropagation through time).
       warmup: gait time excluded from the speed, energy and stability metrics
         (the start-up transient), s. Falls during the warm-up still count.
-      gravity_feedforward: add ``J(q_des)^T [0, 0, m g / n_stance]`` to the PD
+      gravity_feedforward: add ``J(q_des)^T f`` with ``f``'s vertical part
+        ``m g / n_stance`` (leaning by the gait's ``axial_support``) to the PD
         torque of every planned-stance leg, so the legs carry the body's weight
         without the PD having to sag into it first.
       remat: ``"physics"`` recomputes each ``mjx.step`` in the backward pass
