@@ -158,7 +158,8 @@ def default_bounds(sim: Simulator, cfg: OptimizeConfig) -> SearchBounds:
         step_time=Bounds(*(given.step_time or [0.25, 0.8])),
         step_length=Bounds(*length), step_height=Bounds(*height), z_base=Bounds(*z),
         duty=Bounds(*duty), penetration=Bounds(*penetration),
-        axial_support=Bounds(*(given.axial_support or [-0.5, 1.5])), swing_x=Bounds(*swing_x),
+        axial_support=(Bounds(*given.axial_support) if given.axial_support
+                       else SearchBounds.axial_support), swing_x=Bounds(*swing_x),
         swing_lift=Bounds(*(given.swing_lift or [0.0, 1.5])))
 
 
