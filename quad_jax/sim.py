@@ -293,10 +293,11 @@ class Simulator:
         hip, knee = q_legs[:, -2], q_legs[:, -1]
         # Planar depth zp = l1 cos q1 + l2 cos(q1 + q2) and x = l1 sin q1 + l2 sin(q1 + q2)
         # (pitch_axis flips the sign of x and of dx/dq alike: x dx/dq is unchanged).
-        x = g.l1 * jnp.sin(hip) + g.l2 * jnp.sin(hip + knee)
-        zp = g.l1 * jnp.cos(hip) + g.l2 * jnp.cos(hip + knee)
-        dz_hip, dz_knee = -x, -g.l2 * jnp.sin(hip + knee)
-        dx_hip, dx_knee = zp, g.l2 * jnp.cos(hip + knee)
+        sin_12, cos_12 = jnp.sin(hip + knee), jnp.cos(hip + knee)
+        x = g.l1 * jnp.sin(hip) + g.l2 * sin_12
+        zp = g.l1 * jnp.cos(hip) + g.l2 * cos_12
+        dz_hip, dz_knee = -x, -g.l2 * sin_12
+        dx_hip, dx_knee = zp, g.l2 * cos_12
         if g.abduction_offset is None:
             z = zp
             grad_z = jnp.stack([dz_hip, dz_knee], axis=-1)
