@@ -6,7 +6,10 @@ For one robot and commanded speed this script
      number of rollouts and the same objective,
   3. verifies both best gaits on the same unseen randomised models with pushes
      (``evaluation.num_rollouts``, default 32), and
-  4. optionally optimises for higher speeds to find the top speed at which the
+  4. with ``--seeds``, repeats 1 and 3 for other optimiser seeds (other initial
+     populations and training draws; the grid and the unseen models stay the same)
+     and judges the targets on the median over seeds, and
+  5. optionally optimises for higher speeds to find the top speed at which the
      gait still tracks within 5 % without a fall.
 
 Writes ``DIR/targets.json`` (with where each gait's energy goes: joint x stance/swing x
@@ -16,6 +19,7 @@ Usage:
     python experiments/gait_targets.py --robot planar --speed 1.0 --top-speeds 1.5,1.6 \
         --top-set randomization.num_models=4 --top-set objective.weights.fall=20 --out results/targets_planar
     python experiments/gait_targets.py --robot go1 --speed 0.8 --out results/targets_go1
+    python experiments/gait_targets.py --seeds 0,1,2 --out results/targets_planar_seeds
     python experiments/gait_targets.py --quick --out /tmp/targets
 """
 
@@ -26,6 +30,8 @@ import json
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
@@ -47,7 +53,8 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
     t_opt = time.perf_counter() - t0
     gaits = {"optimiser": best}
     out = {"optimiser": {"rollouts": state.rollouts, "wall_s": t_opt,
-                         "final_training_objective": state.best_value}}
+                         "final_training_objective": state.best_value,
+                         "best_found_at_iteration": _best_iteration(history)}}
     if grid:
         t0 = time.perf_counter()
         g = baselines.grid_search(opt, state.rollouts, num_models=grid_models)
@@ -73,6 +80,23 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
     return out
 
 
+def _best_iteration(history: list) -> int:
+    """The iteration whose training value became the final best-so-far."""
+    values = [h["best_value"] for h in history]
+    return values.index(values[-1]) + 1 if values else 0
+
+
+def seed_summary(seed: int, run: dict, grid_cot: float) -> dict:
+    """One optimiser seed's verified speed, falls and CoT ratio against the grid gait."""
+    v = run["verification"]
+    return {"seed": seed, "mean_forward_velocity": v["mean_forward_velocity"],
+            "speed_error_fraction": v["speed_error_fraction"], "falls": v["falls"],
+            "cost_of_transport": v["cost_of_transport"],
+            "cot_ratio_vs_grid": v["cost_of_transport"] / grid_cot,
+            "final_training_objective": run["final_training_objective"],
+            "best_found_at_iteration": run["best_found_at_iteration"], "gait": run["gait"]}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="planar")
@@ -84,6 +108,9 @@ def main(argv=None) -> int:
                         help="extra overrides for the top-speed runs only")
     parser.add_argument("--grid-models", type=int, default=2,
                         help="randomised models per grid point (the grid's own setting; default 2)")
+    parser.add_argument("--seeds", default="",
+                        help="comma-separated optimiser seeds (default: the config's seed); "
+                             "the targets are judged on the median over them")
     parser.add_argument("--out", default="results/targets")
     parser.add_argument("--quick", action="store_true", help="tiny smoke run")
     args = parser.parse_args(argv)
@@ -104,14 +131,24 @@ def main(argv=None) -> int:
     base = list(args.set) + [f"robot={args.robot}"]
     cfg = load_optimize_config(args.config, base + [f"objective.target_speed={args.speed}"])
     result = {"robot": args.robot, "commanded_speed": args.speed, "config": cfg.model_dump()}
+    seeds = [int(s) for s in args.seeds.split(",") if s.strip()] or [cfg.seed]
+    cfg = cfg.model_copy(update={"seed": seeds[0]})
     result["comparison"] = optimise_and_verify(cfg, grid=True, grid_models=args.grid_models)
-    opt_v = result["comparison"]["optimiser"]["verification"]
-    grid_v = result["comparison"]["grid"]["verification"]
-    result["cot_ratio_optimiser_vs_grid"] = opt_v["cost_of_transport"] / grid_v["cost_of_transport"]
+    grid_cot = result["comparison"]["grid"]["verification"]["cost_of_transport"]
+    runs = [seed_summary(seeds[0], result["comparison"]["optimiser"], grid_cot)]
+    for seed in seeds[1:]:
+        r = optimise_and_verify(cfg.model_copy(update={"seed": seed}), grid=False)["optimiser"]
+        runs.append(seed_summary(seed, r, grid_cot))
+        print(f"seed {seed}: v={runs[-1]['mean_forward_velocity']:.3f}, falls {runs[-1]['falls']}, "
+              f"CoT {runs[-1]['cost_of_transport']:.3f} ({runs[-1]['cot_ratio_vs_grid']:.3f}x grid)",
+              flush=True)
+    ratio = float(np.median([r["cot_ratio_vs_grid"] for r in runs]))
+    result["seeds"] = runs
+    result["cot_ratio_optimiser_vs_grid"] = ratio
     result["targets"] = {
-        "tracks_within_5_percent": opt_v["tracks_within_5_percent"],
-        "zero_falls": opt_v["falls"] == 0,
-        "cot_at_most_0.7x_grid": result["cot_ratio_optimiser_vs_grid"] <= 0.7,
+        "tracks_within_5_percent": all(r["speed_error_fraction"] <= 0.05 for r in runs),
+        "zero_falls": all(r["falls"] == 0 for r in runs),
+        "cot_at_most_0.7x_grid": ratio <= 0.7,
     }
     top = []
     for speed in [float(s) for s in args.top_speeds.split(",") if s.strip()]:
@@ -138,7 +175,13 @@ def main(argv=None) -> int:
         print(f"{name:>10} | {r['rollouts']:8d} | {v['mean_forward_velocity']:8.3f} | "
               f"{100 * v['speed_error_fraction']:8.1f}% | {v['falls']:5d} | "
               f"{v['cost_of_transport']:6.3f}")
-    print(f"CoT ratio optimiser / grid: {result['cot_ratio_optimiser_vs_grid']:.3f}")
+    if len(runs) > 1:
+        print(f"{'seed':>10} | {'v (m/s)':>8} | {'falls':>5} | {'CoT':>6} | {'x grid':>6}")
+        for r in runs:
+            print(f"{r['seed']:>10} | {r['mean_forward_velocity']:8.3f} | {r['falls']:5d} | "
+                  f"{r['cost_of_transport']:6.3f} | {r['cot_ratio_vs_grid']:6.3f}")
+    print(f"CoT ratio optimiser / grid{' (median over seeds)' if len(runs) > 1 else ''}: "
+          f"{result['cot_ratio_optimiser_vs_grid']:.3f}")
     print("energy breakdown, nominal model, share of CoT (joint phase: +work / -work):")
     for name in ("optimiser", "grid"):
         e = result["comparison"][name]["energy_breakdown_nominal"]

@@ -8,7 +8,7 @@ import pytest
 @pytest.mark.slow
 def test_gait_targets_quick(tmp_path, load_experiment):
     module = load_experiment("gait_targets")
-    assert module.main(["--quick", "--out", str(tmp_path)]) == 0
+    assert module.main(["--quick", "--seeds", "0,1", "--out", str(tmp_path)]) == 0
     record = json.loads((tmp_path / "targets.json").read_text())
     comparison = record["comparison"]
     assert comparison["grid"]["rollouts"] <= comparison["optimiser"]["rollouts"]
@@ -20,5 +20,12 @@ def test_gait_targets_quick(tmp_path, load_experiment):
         assert parts == pytest.approx(energy["cost_of_transport"], rel=1e-4)
     ratio = comparison["optimiser"]["verification"]["cost_of_transport"] / comparison["grid"][
         "verification"]["cost_of_transport"]
-    assert record["cot_ratio_optimiser_vs_grid"] == pytest.approx(ratio)
-    assert record["targets"]["cot_at_most_0.7x_grid"] == (ratio <= 0.7)
+    seeds = record["seeds"]
+    assert [r["seed"] for r in seeds] == [0, 1]
+    assert seeds[0]["cot_ratio_vs_grid"] == pytest.approx(ratio)
+    # the seeds differ in initial population and training draws, not in the unseen models
+    assert seeds[0]["gait"] != seeds[1]["gait"]
+    median = (seeds[0]["cot_ratio_vs_grid"] + seeds[1]["cot_ratio_vs_grid"]) / 2
+    assert record["cot_ratio_optimiser_vs_grid"] == pytest.approx(median)
+    assert record["targets"]["cot_at_most_0.7x_grid"] == (median <= 0.7)
+    assert record["targets"]["zero_falls"] == all(r["falls"] == 0 for r in seeds)
