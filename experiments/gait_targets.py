@@ -3,7 +3,8 @@
 For one robot and commanded speed this script
   1. runs the gait optimiser (the default config, robot/speed overridden),
   2. runs a grid search over (period, step length, step height) with the SAME
-     number of rollouts and the same objective,
+     number of rollouts and the same objective, and gives its best points the
+     optimiser's final selection (as many candidates, the same held-out models),
   3. verifies both best gaits on the same unseen randomised models with pushes
      (``evaluation.num_rollouts``, default 32), and
   4. with ``--seeds``, repeats 1 and 3 for other optimiser seeds (other initial
@@ -43,26 +44,35 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
 
     from quad_jax import baselines, xla_options
     from quad_jax.optimize import GaitOptimizer
-    from quad_jax.run import select_best, verify_gaits
+    from quad_jax.run import select_best, selection_scores, verify_gaits
     from quad_jax.sim import energy_breakdown
 
     t0 = time.perf_counter()
     opt = GaitOptimizer(cfg)
     state, history = opt.run()
-    best, _, _ = select_best(opt, state, cfg.evaluation.selection_models, cfg.evaluation.seed + 1)
+    best, _, _ = select_best(opt, state, cfg.evaluation.selection_models, cfg.evaluation.seed + 1,
+                             cfg.evaluation.selection_seconds)
     t_opt = time.perf_counter() - t0
     gaits = {"optimiser": best}
     out = {"optimiser": {"rollouts": state.rollouts, "wall_s": t_opt,
                          "final_training_objective": state.best_value,
-                         "best_found_at_iteration": _best_iteration(history)}}
+                         "best_found_at_iteration": _best_iteration(history),
+                         "history": [{k: h[k] for k in HISTORY_KEYS} for h in history]}}
     if grid:
         t0 = time.perf_counter()
-        g = baselines.grid_search(opt, state.rollouts, num_models=grid_models)
-        gaits["grid"] = g.best_params
+        ev = cfg.evaluation
+        # the grid's best points get the optimiser's final selection (as many candidates)
+        n_final = jax.tree.leaves(opt.candidates(state))[0].shape[0]
+        g = baselines.grid_search(opt, state.rollouts, num_models=grid_models, keep=n_final)
+        finalists = jax.tree.map(lambda *x: jax.numpy.stack(x), *g.final_population)
+        scores = selection_scores(opt, finalists, ev.selection_models, ev.seed + 1,
+                                  ev.selection_seconds)
+        gaits["grid"] = g.final_population[int(scores.argmin())]
         out["grid"] = {"rollouts": g.curve[-1][0], "wall_s": time.perf_counter() - t0,
                        "final_training_objective": g.best_value,
                        "num_models": grid_models or cfg.randomization.num_models,
-                       "gait": {k: float(getattr(g.best_params, k)) for k in
+                       "selected_rank": int(scores.argmin()),
+                       "gait": {k: float(getattr(gaits["grid"], k)) for k in
                                 ("step_time", "step_length", "step_height")}}
     verification, sim_eval = verify_gaits(cfg, opt, gaits)
     nominal = xla_options.jit(sim_eval.rollout)
@@ -80,6 +90,9 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
     return out
 
 
+HISTORY_KEYS = ("iteration", "best_value", "pop_min", "pop_median", "speed", "cot")
+
+
 def _best_iteration(history: list) -> int:
     """The iteration whose training value became the final best-so-far."""
     values = [h["best_value"] for h in history]
@@ -94,7 +107,8 @@ def seed_summary(seed: int, run: dict, grid_cot: float) -> dict:
             "cost_of_transport": v["cost_of_transport"],
             "cot_ratio_vs_grid": v["cost_of_transport"] / grid_cot,
             "final_training_objective": run["final_training_objective"],
-            "best_found_at_iteration": run["best_found_at_iteration"], "gait": run["gait"]}
+            "best_found_at_iteration": run["best_found_at_iteration"], "gait": run["gait"],
+            "history": run["history"]}
 
 
 def main(argv=None) -> int:

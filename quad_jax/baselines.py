@@ -32,7 +32,8 @@ class BaselineResult(NamedTuple):
     best_value: float
     curve: list  # [(rollouts, best_value)]
     improvements: tuple = ()  # ((rollouts, GaitParams), ...): the best gait each time it changed
-    final_population: tuple = ()  # (GaitParams, ...): CMA-ES's last mean and generation
+    final_population: tuple = ()  # (GaitParams, ...): CMA-ES's last mean and generation,
+    # the grid's best points
 
 
 def _population_loss(opt: GaitOptimizer):
@@ -103,7 +104,7 @@ def grid_points(opt: GaitOptimizer, per_axis: int) -> list:
 
 
 def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64,
-                num_models: int | None = None) -> BaselineResult:
+                num_models: int | None = None, keep: int = 1) -> BaselineResult:
     """Grid over (period, step length, step height); other fields stay at the start gait.
 
     The grid has ``floor(cbrt(budget / num_models))`` points per axis; the
@@ -111,6 +112,7 @@ def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64,
     on the same ``num_models`` randomised models (default: the config's
     ``randomization.num_models``); with one model the grid picks a gait tuned to
     that one draw, so fewer points on more models can be the stronger baseline.
+    The ``keep`` best points are returned as ``final_population`` (best first).
     """
     k = num_models or opt.cfg.randomization.num_models
     per_axis = max(2, int(math.floor((budget / k) ** (1 / 3) + 1e-9)))
@@ -120,6 +122,7 @@ def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64,
     score = xla_options.jit(jax.vmap(lambda p, key: loss(p, key)[0], in_axes=(0, None)))
     key = opt.iteration_key(0)  # one set of models for the whole grid (common random numbers)
     best_value, best_params, used, curve, improved = math.inf, base, 0, [], []
+    scored = []  # (value, point)
     for start in range(0, len(points), chunk):
         sub = points[start:start + chunk]
         sub = sub + [sub[-1]] * (chunk - len(sub))  # fixed batch shape: one compile
@@ -130,6 +133,7 @@ def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64,
         values = np.asarray(score(batch, key))
         n_real = min(chunk, len(points) - start)
         values = np.where(np.isfinite(values[:n_real]), values[:n_real], np.inf)
+        scored += list(zip(values.tolist(), sub[:n_real]))
         used += n_real * k
         j = int(np.argmin(values))
         if values[j] < best_value:
@@ -137,7 +141,10 @@ def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64,
             best_params = jax.tree.map(lambda x: x[j], batch)
             improved.append((used, best_params))
         curve.append((used, best_value))
-    return BaselineResult("grid", best_params, best_value, curve, improved)
+    top = sorted(range(len(scored)), key=lambda i: scored[i][0])[:keep]
+    final = tuple(base._replace(**{f: jnp.asarray(x, base.step_time.dtype) for f, x in zip(
+        ("step_time", "step_length", "step_height"), scored[i][1])}) for i in top)
+    return BaselineResult("grid", best_params, best_value, curve, improved, final)
 
 
 def default_gait(opt: GaitOptimizer, tutorial: bool = True) -> BaselineResult:

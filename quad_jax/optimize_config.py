@@ -184,6 +184,10 @@ class EvaluationSection(_Section):
     seconds: float = Field(5.0, gt=0.0, le=120.0)
     seed: int = 2024
     selection_models: int = Field(4, ge=1, le=1024)
+    # Length of the rollouts that choose the final gait (null: the training rollouts' length,
+    # with the training pushes); a number gives rollouts of that length with the evaluation's
+    # pushes, on models the verification never sees.
+    selection_seconds: float | None = Field(None, gt=0.0, le=120.0)
     push: PushSection = PushSection()
     native: bool = True
 

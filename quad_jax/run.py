@@ -26,9 +26,10 @@ from tqdm.auto import tqdm
 
 from quad_jax import config as gait_config
 from quad_jax import xla_options
-from quad_jax.evaluate import make_verification, summarize_verification
+from quad_jax.evaluate import make_gait_loss, make_verification, summarize_verification
 from quad_jax.optimize import GaitOptimizer, build_simulator, push_ranges_from_config
 from quad_jax.optimize_config import OptimizeConfig, dump_config
+from quad_jax.planner import GaitParams
 
 
 def _say(progress: bool, msg: str) -> None:
@@ -50,15 +51,40 @@ def write_history(history: list, out_dir: Path) -> dict:
     return {"history_csv": str(csv_path), "history_json": str(json_path)}
 
 
-def select_best(opt: GaitOptimizer, state, num_models: int, seed: int):
-    """Re-score the final population and the best-so-far on held-out models; pick the best."""
-    loss = opt.make_loss(num_models)
-    candidates = opt.candidates(state)
+def selection_scores(opt: GaitOptimizer, gaits: GaitParams, num_models: int, seed: int,
+                     seconds: float | None = None) -> np.ndarray:
+    """Objective of each gait of a batch on held-out randomised models (inf if not finite).
+
+    Args:
+      opt: the optimiser (simulator, objective and randomisation ranges).
+      gaits: gait parameters with a leading batch axis.
+      num_models: randomised models per gait.
+      seed: PRNG seed of those models (keep it apart from the verification's).
+      seconds: rollout length; None scores with the training loss (its horizon and
+        pushes), a number with rollouts that long and the evaluation's pushes.
+    """
+    if seconds is None:
+        loss = opt.make_loss(num_models)
+    else:
+        sim = build_simulator(opt.cfg, duration=seconds, robot=opt.sim.robot)
+        loss = make_gait_loss(sim, opt.objective, opt.ranges, num_models,
+                              push_ranges_from_config(opt.cfg.evaluation.push, sim))
     key = jax.random.PRNGKey(seed)
-    scores, _ = xla_options.jit(jax.vmap(lambda th: loss(opt.space.to_params(th), key)))(
-        candidates)
+    scores, _ = xla_options.jit(jax.vmap(lambda p: loss(p, key)))(gaits)
     scores = np.asarray(scores, dtype=float)
-    scores = np.where(np.isfinite(scores), scores, np.inf)
+    return np.where(np.isfinite(scores), scores, np.inf)
+
+
+def select_best(opt: GaitOptimizer, state, num_models: int, seed: int,
+                seconds: float | None = None):
+    """Re-score the final population and the best-so-far (see :func:`selection_scores`).
+
+    Returns:
+      ``(best GaitParams, scores of every candidate, index of the best)``.
+    """
+    candidates = opt.candidates(state)
+    scores = selection_scores(opt, jax.vmap(opt.space.to_params)(candidates), num_models, seed,
+                              seconds)
     i = int(np.argmin(scores))
     return opt.params_of(jax.tree.map(lambda x: x[i], candidates)), scores, i
 
@@ -161,9 +187,11 @@ def run_optimization(cfg: OptimizeConfig, out_dir, resume: bool = False, progres
     files = write_history(history, out_dir)
 
     _say(progress, f"[optimize] selecting the best of {cfg.population.size + 1} candidates on "
-                   f"{cfg.evaluation.selection_models} held-out models...")
+                   f"{cfg.evaluation.selection_models} held-out models"
+                   + (f" ({cfg.evaluation.selection_seconds:g} s rollouts)..."
+                      if cfg.evaluation.selection_seconds else "..."))
     best, scores, index = select_best(opt, state, cfg.evaluation.selection_models,
-                                      cfg.evaluation.seed + 1)
+                                      cfg.evaluation.seed + 1, cfg.evaluation.selection_seconds)
     gait_path = gait_config.write_gait_file(
         out_dir / "best_gait.yaml", best, swing="bezier",
         leg=gait_config.LegConfig(l1=opt.sim.robot.spec.l1, l2=opt.sim.robot.spec.l2))

@@ -267,12 +267,39 @@ def test_the_default_config_file_holds_the_built_in_defaults():
 
 
 @pytest.mark.slow
+def test_final_selection_on_training_or_longer_rollouts(tiny_run):
+    from quad_jax.run import select_best, selection_scores
+
+    opt, state, _ = tiny_run
+    candidates = opt.candidates(state)
+    n = jax.tree.leaves(candidates)[0].shape[0]
+    assert n == opt.cfg.population.size + 1  # final population + best-so-far
+    best, scores, i = select_best(opt, state, num_models=2, seed=7)
+    assert scores.shape == (n,) and i == int(np.argmin(scores))
+    assert float(best.step_length) == pytest.approx(
+        float(opt.params_of(jax.tree.map(lambda x: x[i], candidates)).step_length))
+    gaits = jax.vmap(opt.space.to_params)(candidates)
+    np.testing.assert_allclose(selection_scores(opt, gaits, 2, 7), scores, rtol=1e-6)
+    # 1 s rollouts with the evaluation's pushes score the same candidates differently
+    _, long_scores, j = select_best(opt, state, num_models=2, seed=7, seconds=1.0)
+    assert np.all(np.isfinite(long_scores)) and j == int(np.argmin(long_scores))
+    assert not np.allclose(long_scores, scores)
+
+
+@pytest.mark.slow
 def test_grid_search_scores_every_point_on_its_own_number_of_models(tiny_run):
     from quad_jax import baselines
 
     opt, _, _ = tiny_run  # the config draws 1 model; the grid asks for 2
-    result = baselines.grid_search(opt, budget=16, chunk=8, num_models=2)
+    result = baselines.grid_search(opt, budget=16, chunk=8, num_models=2, keep=3)
     assert result.curve[-1][0] == 2**3 * 2  # 2 points per axis x 2 models
+    assert len(result.final_population) == 3  # the best points, best first
+    best = result.final_population[0]
+    for field in ("step_time", "step_length", "step_height"):
+        assert float(getattr(best, field)) == pytest.approx(float(getattr(result.best_params, field)))
+    times = {(float(g.step_time), float(g.step_length), float(g.step_height))
+             for g in result.final_population}
+    assert len(times) == 3
     assert result.improvements, "the first chunk always sets a best gait"
     last_rollouts, last_best = result.improvements[-1]
     assert last_rollouts <= 16
