@@ -27,7 +27,7 @@ search_space:
 
 objective:
   target_speed: 1.0      # m/s
-  weights: {speed: 50.0, cost_of_transport: 1.0, stability: 2.0, height: 20.0,
+  weights: {speed: 50.0, cost_of_transport: 3.0, stability: 2.0, height: 20.0,
             slip: 0.5, torque_saturation: 2.0, fall: 5.0, drift: 1.0}
 
 randomization:           # expected cost over this many randomised models per iteration
@@ -66,7 +66,8 @@ evaluation:              # verification of the best gait on unseen seeds
   num_rollouts: 32
   seconds: 5.0
   seed: 2024
-  selection_models: 4
+  selection_models: 8     # choose the final gait (final population + best-so-far) on 8 models
+  selection_seconds: 5.0  # on models of this length (null: the training rollouts)
   push: {force: [20.0, 60.0], start: [1.0, 2.0], duration: [0.1, 0.2]}
   native: true
 

@@ -67,7 +67,8 @@ evaluation:              # verification of the best gait on unseen seeds
   num_rollouts: 32
   seconds: 5.0
   seed: 2024
-  selection_models: 4
+  selection_models: 8     # choose the final gait (final population + best-so-far) on 8 models
+  selection_seconds: 5.0  # on models of this length (null: the training rollouts)
   push: {force: [20.0, 60.0], start: [1.0, 2.0], duration: [0.1, 0.2]}
   native: true
 

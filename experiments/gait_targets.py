@@ -133,7 +133,8 @@ def main(argv=None) -> int:
             "sim.duration=0.4", "sim.warmup=0.1", "population.size=2",
             "randomization.num_models=1", "estimator.name=zeroth_order", "estimator.num_pairs=1",
             "optimizer.iterations=2", "evaluation.num_rollouts=2", "evaluation.seconds=0.6",
-            "evaluation.selection_models=1", "evaluation.native=false"]
+            "evaluation.selection_models=1", "evaluation.selection_seconds=0.6",
+            "evaluation.native=false"]
         args.grid_models = 1
 
     from quad_jax.cache import enable_compilation_cache

@@ -17,7 +17,7 @@ class ObjectiveWeights:
     """Weights of the named cost terms (0 disables a term)."""
 
     speed: float = 50.0  # ((v - v_cmd) / v_cmd)^2
-    cost_of_transport: float = 1.0  # E / (m g d)
+    cost_of_transport: float = 3.0  # E / (m g d)
     stability: float = 2.0  # roll_rms^2 + pitch_rms^2, rad^2
     height: float = 20.0  # (base height error / target height)^2
     slip: float = 0.5  # mean contact foot speed, m/s

@@ -94,7 +94,7 @@ class SearchSection(_Section):
 
 class WeightsSection(_Section):
     speed: float = Field(50.0, ge=0.0)
-    cost_of_transport: float = Field(1.0, ge=0.0)
+    cost_of_transport: float = Field(3.0, ge=0.0)
     stability: float = Field(2.0, ge=0.0)
     height: float = Field(20.0, ge=0.0)
     slip: float = Field(0.5, ge=0.0)
@@ -183,11 +183,11 @@ class EvaluationSection(_Section):
     num_rollouts: int = Field(32, ge=1, le=100000)
     seconds: float = Field(5.0, gt=0.0, le=120.0)
     seed: int = 2024
-    selection_models: int = Field(4, ge=1, le=1024)
+    selection_models: int = Field(8, ge=1, le=1024)
     # Length of the rollouts that choose the final gait (null: the training rollouts' length,
     # with the training pushes); a number gives rollouts of that length with the evaluation's
     # pushes, on models the verification never sees.
-    selection_seconds: float | None = Field(None, gt=0.0, le=120.0)
+    selection_seconds: float | None = Field(5.0, gt=0.0, le=120.0)
     push: PushSection = PushSection()
     native: bool = True
 
@@ -220,6 +220,10 @@ class OptimizeConfig(_Section):
         if self.sim.warmup >= self.evaluation.seconds:
             raise ValueError(f"sim.warmup = {self.sim.warmup} s must be shorter than "
                              f"evaluation.seconds = {self.evaluation.seconds} s")
+        sel = self.evaluation.selection_seconds
+        if sel is not None and self.sim.warmup >= sel:
+            raise ValueError(f"sim.warmup = {self.sim.warmup} s must be shorter than "
+                             f"evaluation.selection_seconds = {sel} s")
         return self
 
 

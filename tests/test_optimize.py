@@ -130,7 +130,8 @@ def test_cli_optimize_writes_results_that_simulate_accepts(tmp_path):
     out = tmp_path / "run"
     args = ["optimize", "--out", str(out), "--set", "optimizer.iterations=2",
             "--set", "evaluation.num_rollouts=2", "--set", "evaluation.seconds=0.8",
-            "--set", "evaluation.selection_models=1", "--set", "output.video=false"]
+            "--set", "evaluation.selection_models=1", "--set", "evaluation.selection_seconds=0.8",
+            "--set", "output.video=false"]
     for item in TINY:
         if not item.startswith("optimizer.iterations"):
             args += ["--set", item]
@@ -162,6 +163,11 @@ def test_bad_optimizer_configs_are_clear_errors(tmp_path, capsys):
         load_optimize_config(None, ["population.sise=4"])
     with pytest.raises(ConfigError, match=r"sim.warmup = 5.0 s must be shorter"):
         load_optimize_config(None, ["sim.warmup=5.0"])
+    with pytest.raises(ConfigError, match=r"sim.warmup = 1.0 s must be shorter than "
+                                          r"evaluation.selection_seconds = 0.5 s"):
+        load_optimize_config(None, ["evaluation.selection_seconds=0.5"])
+    assert load_optimize_config(None, ["evaluation.selection_seconds=null"]).evaluation \
+        .selection_seconds is None
     with pytest.raises(ConfigError, match=r"sim.remat.*'physics' or 'control'.*'always'"):
         load_optimize_config(None, ["sim.remat=always"])
     assert load_optimize_config(None, ["sim.remat=null"]).sim.remat is None
