@@ -103,6 +103,12 @@ def grid_points(opt: GaitOptimizer, per_axis: int) -> list:
     return list(itertools.product(*axes))
 
 
+def _grid_gait(base: GaitParams, point) -> GaitParams:
+    """``base`` with a grid point's (step_time, step_length, step_height)."""
+    t, length, h = (jnp.asarray(x, base.step_time.dtype) for x in point)
+    return base._replace(step_time=t, step_length=length, step_height=h)
+
+
 def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64,
                 num_models: int | None = None, keep: int = 1) -> BaselineResult:
     """Grid over (period, step length, step height); other fields stay at the start gait.
@@ -126,10 +132,7 @@ def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64,
     for start in range(0, len(points), chunk):
         sub = points[start:start + chunk]
         sub = sub + [sub[-1]] * (chunk - len(sub))  # fixed batch shape: one compile
-        batch = jax.tree.map(lambda *x: jnp.stack(x), *[
-            base._replace(step_time=jnp.asarray(t, base.step_time.dtype),
-                          step_length=jnp.asarray(length, base.step_time.dtype),
-                          step_height=jnp.asarray(h, base.step_time.dtype)) for t, length, h in sub])
+        batch = jax.tree.map(lambda *x: jnp.stack(x), *[_grid_gait(base, pt) for pt in sub])
         values = np.asarray(score(batch, key))
         n_real = min(chunk, len(points) - start)
         values = np.where(np.isfinite(values[:n_real]), values[:n_real], np.inf)
@@ -142,8 +145,7 @@ def grid_search(opt: GaitOptimizer, budget: int, chunk: int = 64,
             improved.append((used, best_params))
         curve.append((used, best_value))
     top = sorted(range(len(scored)), key=lambda i: scored[i][0])[:keep]
-    final = tuple(base._replace(**{f: jnp.asarray(x, base.step_time.dtype) for f, x in zip(
-        ("step_time", "step_length", "step_height"), scored[i][1])}) for i in top)
+    final = tuple(_grid_gait(base, scored[i][1]) for i in top)
     return BaselineResult("grid", best_params, best_value, curve, improved, final)
 
 
