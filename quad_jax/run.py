@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import time
 import warnings
@@ -51,9 +52,24 @@ def write_history(history: list, out_dir: Path) -> dict:
     return {"history_csv": str(csv_path), "history_json": str(json_path)}
 
 
+@functools.lru_cache(maxsize=4)
+def _selection_scorer(opt: GaitOptimizer, num_models: int, seconds: float | None):
+    """Jitted ``(gaits, key) -> costs``, built once per optimiser and setting."""
+    if seconds is None:
+        loss = opt.make_loss(num_models)
+    else:
+        sim = build_simulator(opt.cfg, duration=seconds, robot=opt.sim.robot)
+        loss = make_gait_loss(sim, opt.objective, opt.ranges, num_models,
+                              push_ranges_from_config(opt.cfg.evaluation.push, sim))
+    return xla_options.jit(jax.vmap(lambda p, key: loss(p, key)[0], in_axes=(0, None)))
+
+
 def selection_scores(opt: GaitOptimizer, gaits: GaitParams, num_models: int, seed: int,
                      seconds: float | None = None) -> np.ndarray:
     """Objective of each gait of a batch on held-out randomised models (inf if not finite).
+
+    The scoring function is traced once per optimiser, ``num_models`` and ``seconds``,
+    so scoring the optimiser's and the grid's finalists compiles it once.
 
     Args:
       opt: the optimiser (simulator, objective and randomisation ranges).
@@ -63,14 +79,7 @@ def selection_scores(opt: GaitOptimizer, gaits: GaitParams, num_models: int, see
       seconds: rollout length; None scores with the training loss (its horizon and
         pushes), a number with rollouts that long and the evaluation's pushes.
     """
-    if seconds is None:
-        loss = opt.make_loss(num_models)
-    else:
-        sim = build_simulator(opt.cfg, duration=seconds, robot=opt.sim.robot)
-        loss = make_gait_loss(sim, opt.objective, opt.ranges, num_models,
-                              push_ranges_from_config(opt.cfg.evaluation.push, sim))
-    key = jax.random.PRNGKey(seed)
-    scores, _ = xla_options.jit(jax.vmap(lambda p: loss(p, key)))(gaits)
+    scores = _selection_scorer(opt, num_models, seconds)(gaits, jax.random.PRNGKey(seed))
     scores = np.asarray(scores, dtype=float)
     return np.where(np.isfinite(scores), scores, np.inf)
 
