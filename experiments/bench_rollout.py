@@ -69,10 +69,10 @@ FAST_COMPILE_FLAG = "--xla_backend_optimization_level=0"
 FULL = dict(batches=[1, 4, 16, 64, 256, 1024], horizon=200, repeats=5, min_time=0.2,
             check_steps=25, cl_duration=0.4, cl_batches=[1, 64, 256], grad_batch=16,
             compile_batch=256, compile_what=["closed_loop", "open_loop"], grad=True,
-            cl_repeats=5)
+            cl_repeats=5, ynn_batches=[256, 1024])
 QUICK = dict(batches=[1, 16], horizon=50, repeats=2, min_time=0.05, check_steps=25,
              cl_duration=0.1, cl_batches=[1], grad_batch=4, compile_batch=16,
-             compile_what=["open_loop"], grad=False, cl_repeats=2)
+             compile_what=["open_loop"], grad=False, cl_repeats=2, ynn_batches=[16])
 GPU_EXTRA_BATCHES = [4096, 16384]
 
 TARGETS = {
@@ -159,17 +159,19 @@ def batch_tree(tree, batch: int):
                         tree)
 
 
-def jit_with(fn, emitters: str = "library", differentiates: bool = False):
+def jit_with(fn, emitters: str = "library", differentiates: bool = False,
+             ynn: str | None = None):
     """``jax.jit`` with XLA's code emitters chosen as ``quad_jax.xla_options`` does
     (``library``: legacy CPU emitters for forward-only rollouts, XLA's defaults where
-    MJX is differentiated) or the same for every function (``default`` / ``legacy``)."""
+    MJX is differentiated) or the same for every function (``default`` / ``legacy``);
+    ``ynn``: YNN fusions ``off`` / ``on`` (default: the library's choice, off)."""
     from quad_jax import xla_options
 
     choice = "auto" if emitters == "library" else emitters
-    return xla_options.jit(fn, differentiates=differentiates, choice=choice)
+    return xla_options.jit(fn, differentiates=differentiates, choice=choice, ynn=ynn)
 
 
-def make_open_loop_fn(mjx_model, emitters: str = "library"):
+def make_open_loop_fn(mjx_model, emitters: str = "library", ynn: str | None = None):
     """``jit(vmap(rollout))``: scan ``mjx.step`` over ``ctrl[t]``; returns the final
     qpos, qvel and the qpos trajectory ``(B, H, nq)``."""
     import jax
@@ -183,7 +185,7 @@ def make_open_loop_fn(mjx_model, emitters: str = "library"):
         d, qpos = jax.lax.scan(step, data, ctrl)
         return d.qpos, d.qvel, qpos
 
-    return jit_with(jax.vmap(open_loop_rollout), emitters)
+    return jit_with(jax.vmap(open_loop_rollout), emitters, ynn=ynn)
 
 
 def make_closed_loop_fns(sim, emitters: str = "library"):
@@ -225,6 +227,9 @@ def make_sim(robot_name: str, duration: float, **sim_config):
 
 # The gradient baselines: every intermediate of every step stored (no rematerialisation),
 # and MJX's unrolled 3x3 products differentiated as written (SimConfig.dot_matmul_jvp off).
+# Physics baseline: XLA's own choice of YNN library fusions (the library turns them off,
+# quad_jax.xla_options), timed at the preset's ynn_batches on 1 and on 2 devices.
+YNN_ON = "ynn_on"
 GRAD_BASELINE = "value_and_grad_stored"
 GRAD_UNROLLED = "value_and_grad_unrolled_jvp"
 # Forward and value_and_grad both with XLA's legacy CPU emitters; "forward" itself is
@@ -322,7 +327,7 @@ def worker_sharded(cfg: dict) -> None:
     robot, d0, _, ctrl_all = make_problem(cfg["robot"], bmax, cfg["horizon"])
     model = mjx.put_model(robot.mj_model, impl="jax")
     data0 = mjx.put_data(robot.mj_model, d0, impl="jax")
-    fn = make_open_loop_fn(model)
+    fns = {"library": make_open_loop_fn(model), YNN_ON: make_open_loop_fn(model, ynn="on")}
     # jaxlib 0.10.2: the batched LAPACK Cholesky (mjx.step's mass matrix and Newton
     # solver) splits batches over the intra-op thread pool and blocks on them; with 2
     # devices both pool threads block and the run deadlocks (seen at 512 rows per device,
@@ -336,19 +341,25 @@ def worker_sharded(cfg: dict) -> None:
         chunks = [shard_leading_axis((batch_tree(data0, cb),
                                       jnp.asarray(ctrl_all[i * cb:(i + 1) * cb], jnp.float32)))
                   for i in range(b // cb)]
-        if cb not in exes:
-            exes[cb], compiles[b] = compile_timed(fn, *chunks[0])
-        exe = exes[cb]
-        jax.block_until_ready([exe(*a) for a in chunks])  # warm-up
-        runs[b], call_batch[b] = (exe, chunks), cb
+        variants = ["library"] + ([YNN_ON] if b in cfg["ynn_batches"] else [])
+        for variant in variants:
+            if (variant, cb) not in exes:
+                exes[variant, cb], compiles[f"{b}" + ("" if variant == "library"
+                                                      else f"_{variant}")] = compile_timed(
+                    fns[variant], *chunks[0])
+            exe = exes[variant, cb]
+            jax.block_until_ready([exe(*a) for a in chunks])  # warm-up
+            runs[b, variant] = (exe, chunks)
+        call_batch[b] = cb
     emit("ready", {"devices": [str(d) for d in jax.devices()], "compile": compiles,
-                   "shardable_batches": sorted(runs), "call_batch": call_batch})
+                   "shardable_batches": sorted(call_batch), "call_batch": call_batch,
+                   "ynn_on_batches": sorted(b for b, v in runs if v == YNN_ON)})
     for line in sys.stdin:
         cmd = line.split()
         if not cmd or cmd[0] == "quit":
             break
         b = int(cmd[1])
-        exe, chunks = runs[b]
+        exe, chunks = runs[b, cmd[3] if len(cmd) > 3 else "library"]
         if cmd[0] == "run":
             wall, cpu = time_call(lambda: jax.block_until_ready([exe(*a) for a in chunks]),
                                   float(cmd[2]))
@@ -573,7 +584,7 @@ def run(args) -> dict:
     wcfg = dict(robot=args.robot, horizon=H, cache_dir=cache_dir, min_time=min_time,
                 repeats=preset["cl_repeats"], cl_duration=preset["cl_duration"],
                 cl_batches=preset["cl_batches"], grad_batch=preset["grad_batch"],
-                grad=preset["grad"])
+                grad=preset["grad"], ynn_batches=preset["ynn_batches"])
 
     try:
         # ---------------------------------------------------------- 2. compile cold/warm
@@ -619,15 +630,20 @@ def run(args) -> dict:
                                              max_call_batch=args.sharded_max_call_batch))
         if preset["grad"]:
             gradw = Worker("grad", wcfg)
-        open_fn = make_open_loop_fn(model)
+        mjx_key = f"mjx_{info['jax_platform']}"
+        open_fns = {mjx_key: make_open_loop_fn(model),
+                    f"{mjx_key}_{YNN_ON}": make_open_loop_fn(model, ynn="on")}
         mjx_jobs, mjx_compile = {}, {}
         for b in batches:
             a = (batch_tree(data0, b), jnp.asarray(ctrl_f32[:b]))
-            exe, timing = compile_timed(open_fn, *a)
-            jax.block_until_ready(exe(*a))
-            mjx_jobs[b], mjx_compile[b] = (exe, a), timing
-            log(f"  mjx batch {b}: lower {timing['lower_s']:.1f} s compile "
-                f"{timing['compile_s']:.1f} s")
+            for key, open_fn in open_fns.items():
+                if key != mjx_key and (b not in preset["ynn_batches"] or on_gpu):
+                    continue
+                exe, timing = compile_timed(open_fn, *a)
+                jax.block_until_ready(exe(*a))
+                mjx_jobs[key, b], mjx_compile[f"{key}_{b}"] = (exe, a), timing
+                log(f"  {key} batch {b}: lower {timing['lower_s']:.1f} s compile "
+                    f"{timing['compile_s']:.1f} s")
         # closed-loop Simulator.rollout (all metrics) for the throughput section
         sim = make_sim(args.robot, preset["cl_duration"])
         cl_fn = make_closed_loop_fns(sim)["metrics"]
@@ -674,23 +690,29 @@ def run(args) -> dict:
                 native_call(name, b)
 
         # ------------------------------------------------------ 1. physics: timed, interleaved
-        mjx_key = f"mjx_{info['jax_platform']}"
-        methods = [mjx_key, "mjx_sharded_2dev", "native_1t", "native_2t"]
+        methods = [mjx_key, f"{mjx_key}_{YNN_ON}", "mjx_sharded_2dev",
+                   f"mjx_sharded_2dev_{YNN_ON}", "native_1t", "native_2t"]
         samples = {k: {b: [] for b in batches} for k in methods}
         shardable = set(sharded_ready["shardable_batches"]) if sharded_ready else set()
+        sharded_ynn = set(sharded_ready.get("ynn_on_batches", [])) if sharded_ready else set()
         log(f"timing physics: batches {batches}, horizon {H}, {reps} repeats ...")
         for rep in range(reps):
-            order = methods[rep % 4:] + methods[:rep % 4]
+            k = rep % len(methods)
+            order = methods[k:] + methods[:k]
             for b in batches:
                 for meth in order:
-                    if meth == mjx_key:
-                        exe, a = mjx_jobs[b]
+                    if meth.startswith(mjx_key):
+                        if (meth, b) not in mjx_jobs:
+                            continue
+                        exe, a = mjx_jobs[meth, b]
                         smp = time_call(lambda: jax.block_until_ready(exe(*a)), min_time)
-                    elif meth == "mjx_sharded_2dev":
-                        if b not in shardable or sharded is None:
+                    elif meth.startswith("mjx_sharded_2dev"):
+                        variant = YNN_ON if meth.endswith(YNN_ON) else "library"
+                        if (b not in shardable or sharded is None
+                                or (variant == YNN_ON and b not in sharded_ynn)):
                             continue
                         try:
-                            sharded.send(f"run {b} {min_time}")
+                            sharded.send(f"run {b} {min_time} {variant}")
                             r = sharded.read("run", timeout=600)
                             smp = (r["wall_s"], r["cpu_s"])
                         except (RuntimeError, OSError) as err:
@@ -706,7 +728,7 @@ def run(args) -> dict:
             log(f"  repeat {rep + 1}/{reps} done")
 
         physics = {"horizon": H, "batches": batches, "mjx_key": mjx_key, "methods": {},
-                   "compile": {mjx_key: {str(b): mjx_compile[b] for b in batches},
+                   "compile": {"mjx_1dev": mjx_compile,
                                "mjx_sharded_2dev": (sharded_ready or {}).get("compile", {})}}
         for meth in methods:
             physics["methods"][meth] = {str(b): steps_entry(samples[meth][b], b, H)
@@ -722,6 +744,12 @@ def run(args) -> dict:
                         ratios[meth][str(b)] = (cur[f"{stat}_steps_per_s"]
                                                 / ref[f"{stat}_steps_per_s"])
             physics["ratios_vs_native_2t" + ("" if stat == "median" else "_best")] = ratios
+        physics["ynn_off_speedup"] = {  # library (YNN fusions off) / XLA's choice (on)
+            meth: {str(b): physics["methods"][meth][str(b)]["median_steps_per_s"]
+                   / physics["methods"][f"{meth}_{YNN_ON}"][str(b)]["median_steps_per_s"]
+                   for b in batches if str(b) in physics["methods"][f"{meth}_{YNN_ON}"]
+                   and str(b) in physics["methods"][meth]}
+            for meth in (mjx_key, "mjx_sharded_2dev")}
         if sharded_ready:
             physics["sharded_devices"] = sharded_ready["devices"]
             physics["sharded_call_batch"] = sharded_ready["call_batch"]
@@ -742,7 +770,7 @@ def run(args) -> dict:
         # the check with the base 1 mm lower (all feet unambiguously in contact).
         bc = min(16, min(native_batches[-1], bmax))
         bc = max(b for b in batches if b <= bc)
-        exe, _ = mjx_jobs[bc]
+        exe, _ = mjx_jobs[mjx_key, bc]
         k = min(preset["check_steps"], H)
         zadr = robot.base_qpos_adr[1] if robot.spec.base_joints == "planar" \
             else robot.base_qpos_adr[2]
@@ -955,6 +983,11 @@ def table(result) -> str:
         f"{m} {fmt(ph['methods'][m][bl]['median_steps_per_cpu_s'])} / "
         f"{ph['methods'][m][bl]['median_cores_used']:.2f}"
         for m in (mk, "mjx_sharded_2dev", "native_1t", "native_2t") if bl in ph["methods"][m]))
+    if any(ph.get("ynn_off_speedup", {}).values()):
+        lines.append("YNN fusions off (the library's choice) vs on (XLA's), median steps/s "
+                     "ratio: " + "; ".join(
+                         f"{m} " + ", ".join(f"batch {b} {r:.2f}x" for b, r in per.items())
+                         for m, per in ph["ynn_off_speedup"].items() if per))
     a = ph["agreement"]
     for label in ("nominal", "lowered_1mm"):
         x = a[label]
@@ -1041,6 +1074,10 @@ def plot(result, path: Path) -> None:
               "native_1t": "native mujoco.rollout, 1 thread",
               "native_2t": "native mujoco.rollout, 2 threads"}
     series = [(lab, ph["methods"][meth], "o", "-") for meth, lab in labels.items()]
+    for meth in (f"{ph['mjx_key']}_{YNN_ON}", f"mjx_sharded_2dev_{YNN_ON}"):
+        if ph["methods"].get(meth):
+            series.append((labels[meth.removesuffix("_" + YNN_ON)] + ", YNN fusions on",
+                           ph["methods"][meth], "x", ":"))
     series.append(("closed-loop Simulator.rollout (planner+IK+PD+MJX)",
                    result["closed_loop"]["per_batch"], "s", "--"))
     for lab, per_batch, marker, style in series:

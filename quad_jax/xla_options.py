@@ -11,7 +11,15 @@ keep XLA's defaults (the fastest runs); ``legacy`` or ``default`` use one choice
 everywhere (``legacy`` suits short runs on an empty compilation cache). Values
 differ between the two only by float rounding.
 
-Where the backend is not a CPU, or this XLA lacks the option, no options are set.
+On CPU, XLA also hands groups of elementwise operations and small dot products
+to the YNNPACK library ("YNN fusions", on by default in jaxlib 0.10). For MJX's
+many tiny batched operations those library calls are slower than XLA's own
+loops: an ``mjx.step`` of the ``planar`` robot at batch 256-1024 took about 25 %
+less time without them (``experiments/bench_rollout.py`` times both), and a later
+jaxlib miscompiles some YNN fusions on CPU. So they are off for every function
+compiled here (``QUAD_JAX_XLA_YNN=on`` keeps XLA's choice).
+
+Where the backend is not a CPU, or this XLA lacks an option, that option is not set.
 """
 
 from __future__ import annotations
@@ -22,6 +30,9 @@ import os
 ENV_VAR = "QUAD_JAX_XLA_EMITTERS"
 CHOICES = ("auto", "legacy", "default")
 LEGACY_CPU_EMITTERS = {"xla_cpu_use_fusion_emitters": False}
+YNN_ENV_VAR = "QUAD_JAX_XLA_YNN"
+YNN_CHOICES = ("off", "on")
+NO_YNN_FUSIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}  # empty list: none
 
 
 def emitter_choice() -> str:
@@ -33,26 +44,41 @@ def emitter_choice() -> str:
     return choice
 
 
+def ynn_choice() -> str:
+    """``$QUAD_JAX_XLA_YNN`` (``off`` when unset), checked."""
+    choice = os.environ.get(YNN_ENV_VAR, "off").strip().lower() or "off"
+    if choice not in YNN_CHOICES:
+        raise ValueError(f"{YNN_ENV_VAR} = {os.environ[YNN_ENV_VAR]!r} is not one of "
+                         f"{', '.join(YNN_CHOICES)}")
+    return choice
+
+
 @functools.cache
-def _legacy_emitters_available(backend: str) -> bool:
+def _cpu_option_available(backend: str, name: str, value) -> bool:
     import jax
 
     if backend != "cpu":
         return False
     try:  # an XLA without the option rejects it at compile time
-        jax.jit(lambda x: x + 1, compiler_options=LEGACY_CPU_EMITTERS).lower(0.0).compile()
+        jax.jit(lambda x: x + 1, compiler_options={name: value}).lower(0.0).compile()
     except Exception:  # noqa: BLE001 - any rejection means: leave XLA's defaults
         return False
     return True
 
 
-def compiler_options(differentiates: bool = False, choice: str | None = None) -> dict | None:
+def _available(options: dict, backend: str) -> dict:
+    return {k: v for k, v in options.items() if _cpu_option_available(backend, k, v)}
+
+
+def compiler_options(differentiates: bool = False, choice: str | None = None,
+                     ynn: str | None = None) -> dict | None:
     """Options for ``jax.jit(..., compiler_options=...)``, or None for XLA's defaults.
 
     Args:
       differentiates: whether the function differentiates through MJX (its
         backward pass runs faster with XLA's default emitters).
-      choice: one of :data:`CHOICES`; default ``$QUAD_JAX_XLA_EMITTERS``.
+      choice: emitters, one of :data:`CHOICES`; default ``$QUAD_JAX_XLA_EMITTERS``.
+      ynn: YNN fusions, one of :data:`YNN_CHOICES`; default ``$QUAD_JAX_XLA_YNN``.
     """
     import jax
 
@@ -60,17 +86,22 @@ def compiler_options(differentiates: bool = False, choice: str | None = None) ->
     if choice not in CHOICES:
         raise ValueError(f"emitter choice {choice!r} is not one of {', '.join(CHOICES)}")
     legacy = choice == "legacy" or (choice == "auto" and not differentiates)
-    if legacy and _legacy_emitters_available(jax.default_backend()):
-        return dict(LEGACY_CPU_EMITTERS)
-    return None
+    ynn = ynn_choice() if ynn is None else ynn
+    if ynn not in YNN_CHOICES:
+        raise ValueError(f"YNN choice {ynn!r} is not one of {', '.join(YNN_CHOICES)}")
+    wanted = dict(NO_YNN_FUSIONS) if ynn == "off" else {}
+    if legacy:
+        wanted.update(LEGACY_CPU_EMITTERS)
+    return _available(wanted, jax.default_backend()) or None
 
 
-def jit(fun, *, differentiates: bool = False, choice: str | None = None, **jit_kwargs):
+def jit(fun, *, differentiates: bool = False, choice: str | None = None,
+        ynn: str | None = None, **jit_kwargs):
     """``jax.jit(fun, **jit_kwargs)`` with :func:`compiler_options`.
 
     Call it after the JAX devices are set up (it queries the default backend).
     """
     import jax
 
-    return jax.jit(fun, compiler_options=compiler_options(differentiates, choice),
+    return jax.jit(fun, compiler_options=compiler_options(differentiates, choice, ynn),
                    **jit_kwargs)

@@ -46,6 +46,9 @@ def test_bench_rollout_quick(tmp_path):
     # batch 1 cannot be split over 2 devices; 16 can
     assert "16" in ph["methods"]["mjx_sharded_2dev"]
     assert ph["ratios_vs_native_2t"]["native_2t"]["16"] == pytest.approx(1.0)
+    # the library's XLA options (YNN fusions off) against XLA's choice, side by side
+    for meth in (mjx_key, "mjx_sharded_2dev"):
+        assert ph["ynn_off_speedup"][meth]["16"] > 0
     agree = ph["agreement"]
     # from a state with every foot clearly in contact MJX (float32) tracks native MuJoCo
     assert agree["lowered_1mm"]["max_abs_qpos_diff_at_check_step"] < 1e-2
