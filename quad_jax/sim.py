@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import io
 from typing import NamedTuple
 
@@ -172,6 +173,21 @@ def _zero_tied_to(dtype, *trees):
         else:
             terms.append(((v > 0) & False).astype(dtype))
     return jnp.sum(jnp.stack(terms))
+
+
+@functools.cache
+def physics_step_fn(dot_matmul_jvp: bool = True):
+    """``mjx.step``, traced with :mod:`quad_jax.mjx_grad`'s dot-product JVP or without.
+
+    One function object per setting: ``jax.checkpoint`` caches its traces per
+    function and argument types, so with ``mjx.step`` itself a rollout traced after
+    one with the other setting would reuse that one's trace.
+    """
+    def physics_step(model: mjx.Model, data: mjx.Data) -> mjx.Data:
+        with mjx_grad.matmul_jvp_with_dots(dot_matmul_jvp):
+            return mjx.step(model, data)
+
+    return physics_step
 
 
 def _settle(robot: Robot, seconds: float) -> mujoco.MjData:
@@ -360,11 +376,11 @@ class Simulator:
                              self._stepped_data_types(model))
         base0 = data0.xpos[self._base]
 
-        step = mjx.step
+        step = physics_step_fn(cfg.dot_matmul_jvp)
         if cfg.remat == "physics":
             # Matrix products are kept (cheap to store, costly to redo); inside a scan
             # the CSE guard is not needed.
-            step = jax.checkpoint(mjx.step, prevent_cse=False,
+            step = jax.checkpoint(step, prevent_cse=False,
                                   policy=jax.checkpoint_policies.dots_saveable)
 
         def physics_step(data, t):
@@ -406,16 +422,15 @@ class Simulator:
         data0 = jax.tree.map(lambda x: x + zero.astype(x.dtype), data0)
         carry = (data0, zero != 0, base0 + zero.astype(base0.dtype))
         window = cfg.truncation_window
-        with mjx_grad.matmul_jvp_with_dots(cfg.dot_matmul_jvp):  # the scans trace mjx.step
-            if window is None:
-                _, log = jax.lax.scan(control_step, carry, steps)
-            else:
-                def run_window(carry, idx):
-                    carry = jax.lax.stop_gradient(carry)
-                    return jax.lax.scan(control_step, carry, idx)
+        if window is None:
+            _, log = jax.lax.scan(control_step, carry, steps)
+        else:
+            def run_window(carry, idx):
+                carry = jax.lax.stop_gradient(carry)
+                return jax.lax.scan(control_step, carry, idx)
 
-                _, log = jax.lax.scan(run_window, carry, steps.reshape(-1, window))
-                log = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), log)
+            _, log = jax.lax.scan(run_window, carry, steps.reshape(-1, window))
+            log = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), log)
         return log, rollout_metrics(log, self, params, base0)
 
 

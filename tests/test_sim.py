@@ -160,12 +160,15 @@ def test_dot_product_jvp_keeps_values_and_gradients():
             duration=0.1, ramp_time=0.05, dot_matmul_jvp=flag)) for flag in (True, False)}
         assert SimConfig().dot_matmul_jvp
         base = sims[True].default_gait(step_time=0.5, step_length=0.12)
-        out = {}
+        out, jaxprs = {}, {}
         for flag, sim in sims.items():
             def distance(params, sim=sim):
                 return sim.rollout(params)[1]["distance"]
 
             out[flag] = jax.jit(jax.value_and_grad(distance))(base)
+            jaxprs[flag] = str(jax.make_jaxpr(jax.grad(distance))(base))
+        # each setting is traced on its own (jax.checkpoint caches traces per function)
+        assert jaxprs[True] != jaxprs[False]
         assert float(out[True][0]) == float(out[False][0])
         for x, y in zip(jax.tree.leaves(out[True][1]), jax.tree.leaves(out[False][1])):
             np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-9, atol=1e-12)
