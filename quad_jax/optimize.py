@@ -14,6 +14,7 @@ the same result as an uninterrupted one, and the same seed gives the same result
 from __future__ import annotations
 
 import math
+import warnings
 import pickle
 import time
 from pathlib import Path
@@ -230,7 +231,16 @@ class GaitOptimizer:
         self.mesh = None
         n_dev = len(jax.devices())
         if cfg.population.shard and n_dev > 1 and cfg.population.size % n_dev == 0:
-            self.mesh = parallel.batch_mesh()
+            if parallel.sharding_is_safe(self.rollouts_per_iteration):
+                self.mesh = parallel.batch_mesh()
+            else:
+                warnings.warn(
+                    f"population not sharded: {self.rollouts_per_iteration} rollouts per step "
+                    f"over {n_dev} CPU devices is more than "
+                    f"{parallel.CPU_MAX_ROWS_PER_DEVICE} per device, where jaxlib's batched "
+                    "LAPACK Cholesky can deadlock; running on one device (quad-jax optimize "
+                    "--devices 1 avoids the split, a smaller population keeps it)",
+                    stacklevel=2)
         # Zeroth order only evaluates rollouts; the others backpropagate through MJX.
         self._step = xla_options.jit(self._step_impl,
                                      differentiates=est.name != "zeroth_order")

@@ -26,6 +26,27 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 BATCH_AXIS = "batch"
 
 
+# jaxlib 0.10.2's batched LAPACK Cholesky (two per mjx.step) splits its batch over XLA's
+# intra-op thread pool and blocks a pool thread until the pieces are done; with several
+# CPU host devices running at once every pool thread can end up waiting: measured, a
+# sharded forward rollout of 1024 gaits on 2 host devices (512 per device) hangs, 512
+# (256 per device) runs.
+CPU_MAX_ROWS_PER_DEVICE = 256
+
+
+def sharding_is_safe(rows: int, devices=None) -> bool:
+    """Whether a batch of ``rows`` rollouts per call may be split over ``devices``.
+
+    False on two or more CPU devices when a device would get more than
+    :data:`CPU_MAX_ROWS_PER_DEVICE` rows (the LAPACK thread-pool deadlock above);
+    one device, or a GPU, is always safe.
+    """
+    devices = jax.devices() if devices is None else devices
+    if len(devices) < 2 or devices[0].platform != "cpu":
+        return True
+    return rows <= CPU_MAX_ROWS_PER_DEVICE * len(devices)
+
+
 def force_host_devices(count: int) -> None:
     """Ask XLA for ``count`` CPU devices; must run before JAX initialises its backend.
 

@@ -91,6 +91,12 @@ def test_sharding_over_two_cpu_devices_matches_one_device(tiny_run):
         from quad_jax.optimize_config import load_optimize_config
         opt = GaitOptimizer(load_optimize_config(None, {TINY!r}))
         assert len(jax.devices()) == 2 and opt.mesh is not None
+        # 1024 rollouts per step: more than 256 per CPU device, left on one device
+        import warnings
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            big = GaitOptimizer(load_optimize_config(None, {TINY!r} + ["population.size=1024"]))
+        assert big.mesh is None and "can deadlock" in str(caught[-1].message)
         state, _ = opt.run()
         shards = len(state.theta["step_length"].sharding.device_set)
         print(json.dumps({{"shards": shards,
