@@ -35,22 +35,21 @@ YNN_CHOICES = ("off", "on")
 NO_YNN_FUSIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}  # empty list: none
 
 
+def _env_choice(var: str, choices: tuple, default: str) -> str:
+    choice = os.environ.get(var, default).strip().lower() or default
+    if choice not in choices:
+        raise ValueError(f"{var} = {os.environ[var]!r} is not one of {', '.join(choices)}")
+    return choice
+
+
 def emitter_choice() -> str:
     """``$QUAD_JAX_XLA_EMITTERS`` (``auto`` when unset), checked."""
-    choice = os.environ.get(ENV_VAR, "auto").strip().lower() or "auto"
-    if choice not in CHOICES:
-        raise ValueError(f"{ENV_VAR} = {os.environ[ENV_VAR]!r} is not one of "
-                         f"{', '.join(CHOICES)}")
-    return choice
+    return _env_choice(ENV_VAR, CHOICES, "auto")
 
 
 def ynn_choice() -> str:
     """``$QUAD_JAX_XLA_YNN`` (``off`` when unset), checked."""
-    choice = os.environ.get(YNN_ENV_VAR, "off").strip().lower() or "off"
-    if choice not in YNN_CHOICES:
-        raise ValueError(f"{YNN_ENV_VAR} = {os.environ[YNN_ENV_VAR]!r} is not one of "
-                         f"{', '.join(YNN_CHOICES)}")
-    return choice
+    return _env_choice(YNN_ENV_VAR, YNN_CHOICES, "off")
 
 
 @functools.cache
