@@ -56,6 +56,9 @@ population:
   size: 16
   spread: 0.5
   shard: true
+  # true: every candidate of a step sees the same randomised models, pushes and ES
+  # perturbations (fair ranking); false: each candidate draws its own
+  common_random_numbers: true
   # truncation selection: every N iterations the worst fraction (at least one candidate)
   # restarts from jittered copies of the best (null: never)
   select_every: 2
@@ -66,7 +69,8 @@ evaluation:              # verification of the best gait on unseen seeds
   num_rollouts: 32
   seconds: 5.0
   seed: 2024
-  selection_models: 8     # choose the final gait (final population + best-so-far) on 8 models
+  selection_models: 8     # choose the final gait (final population + archive) on 8 models
+  selection_archive: 1    # archive: the best candidate of the N best iterations (1: best-so-far)
   selection_seconds: 5.0  # on models of this length (null: the training rollouts)
   push: {force: [20.0, 60.0], start: [1.0, 2.0], duration: [0.1, 0.2]}
   native: true

@@ -47,6 +47,10 @@ class PopulationState(NamedTuple):
     best_value: float
     iteration: int
     rollouts: int
+    # the best candidate of each of the iterations with the lowest training values
+    # (leading axis: ``evaluation.selection_archive``; unfilled slots have value inf)
+    archive_theta: dict = None
+    archive_value: np.ndarray = None
 
 
 def make_optimizer(cfg) -> optax.GradientTransformation:
@@ -65,8 +69,9 @@ def make_optimizer(cfg) -> optax.GradientTransformation:
     return optax.chain(*parts, base[cfg.name](schedule))
 
 
-def population_step(loss_fn, estimator, optimizer, theta, opt_state, key):
-    """One vmapped estimate + optax update of every candidate (common random numbers).
+def population_step(loss_fn, estimator, optimizer, theta, opt_state, key,
+                    common_random_numbers: bool = True):
+    """One vmapped estimate + optax update of every candidate.
 
     A candidate whose loss or gradient is not finite keeps its ``theta`` and
     optimiser state unchanged, so it cannot poison the others or its own state.
@@ -77,12 +82,20 @@ def population_step(loss_fn, estimator, optimizer, theta, opt_state, key):
       optimizer: an optax gradient transformation.
       theta: population pytree with a leading candidate axis.
       opt_state: the vmapped optimiser state.
-      key: this iteration's PRNG key, shared by all candidates.
+      key: this iteration's PRNG key.
+      common_random_numbers: True: every candidate sees the same randomised models,
+        pushes and perturbations (a fair ranking); False: candidate ``i`` uses
+        ``fold_in(key, i)``, so the candidates' noise is independent.
 
     Returns:
       ``(new_theta, new_opt_state, estimate)`` with a leading candidate axis.
     """
-    est = jax.vmap(lambda th: estimator(loss_fn, th, key))(theta)
+    size = jax.tree.leaves(theta)[0].shape[0]
+    if common_random_numbers:
+        est = jax.vmap(lambda th: estimator(loss_fn, th, key))(theta)
+    else:
+        keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(size))
+        est = jax.vmap(lambda th, k: estimator(loss_fn, th, k))(theta, keys)
     updates, new_opt = jax.vmap(optimizer.update)(est.grad, opt_state, theta)
     new_theta = optax.apply_updates(theta, updates)
 
@@ -134,6 +147,35 @@ def select_population(theta, opt_state, values, key, fraction: float, jitter: fl
     theta = jax.tree.unflatten(treedef, [copy_and_jitter(x, kk) for x, kk in zip(leaves, keys)])
     opt_state = jax.tree.map(lambda x: x[source] if getattr(x, "ndim", 0) else x, opt_state)
     return theta, opt_state
+
+
+def update_archive(archive_theta: dict, archive_value: np.ndarray, theta: dict, value: float):
+    """Put one iteration's best candidate into a fixed-size archive of the best ones.
+
+    The candidate takes the slot of the archive's worst entry if its (finite) training
+    value is lower; otherwise the archive is returned unchanged.
+
+    Args:
+      archive_theta: pytree of arrays with a leading archive axis ``K``.
+      archive_value: ``(K,)`` training values (inf: empty slot).
+      theta: the candidate (one entry, no leading axis).
+      value: its training value.
+
+    Returns:
+      ``(archive_theta, archive_value)``, new arrays.
+    """
+    worst = int(np.argmax(archive_value))
+    if not (np.isfinite(value) and value < archive_value[worst]):
+        return archive_theta, archive_value
+    values = np.array(archive_value, dtype=float)
+    values[worst] = value
+
+    def put(a, x):
+        a = np.array(a)
+        a[worst] = np.asarray(x)
+        return a
+
+    return jax.tree.map(put, archive_theta, theta), values
 
 
 def default_bounds(sim: Simulator, cfg: OptimizeConfig) -> SearchBounds:
@@ -259,7 +301,10 @@ class GaitOptimizer:
                                               self.cfg.population.size, self.cfg.population.spread)
         opt_state = jax.vmap(self.optimizer.init)(theta)
         best = jax.tree.map(lambda x: x[0], theta)
-        return self._place(PopulationState(theta, opt_state, best, math.inf, 0, 0))
+        size = self.cfg.evaluation.selection_archive
+        archive = jax.tree.map(lambda x: np.repeat(np.asarray(x)[None], size, 0), best)
+        return self._place(PopulationState(theta, opt_state, best, math.inf, 0, 0,
+                                           archive, np.full(size, np.inf)))
 
     def _place(self, state: PopulationState) -> PopulationState:
         if self.mesh is None:
@@ -270,7 +315,8 @@ class GaitOptimizer:
 
     # ----------------------------------------------------------------- step
     def _step_impl(self, theta, opt_state, key):
-        return population_step(self.loss, self.estimator, self.optimizer, theta, opt_state, key)
+        return population_step(self.loss, self.estimator, self.optimizer, theta, opt_state, key,
+                               self.cfg.population.common_random_numbers)
 
     def iteration_key(self, iteration: int):
         return jax.random.fold_in(jax.random.PRNGKey(self.cfg.seed), iteration)
@@ -285,6 +331,9 @@ class GaitOptimizer:
         if values[i_best] < best_value:
             best_value = float(values[i_best])
             best_theta = jax.tree.map(lambda x: np.asarray(x[i_best]), state.theta)
+        archive_theta, archive_value = update_archive(
+            state.archive_theta, state.archive_value,
+            jax.tree.map(lambda x: np.asarray(x[i_best]), state.theta), values[i_best])
         terms, metrics = est.aux
         stats = {
             "iteration": state.iteration + 1,
@@ -305,7 +354,8 @@ class GaitOptimizer:
                 jax.random.fold_in(self.iteration_key(state.iteration), 1))
         new = self._place(PopulationState(theta, opt_state, best_theta, best_value,
                                           state.iteration + 1,
-                                          state.rollouts + self.rollouts_per_iteration))
+                                          state.rollouts + self.rollouts_per_iteration,
+                                          archive_theta, archive_value))
         stats["rollouts"] = new.rollouts
         return new, stats
 
@@ -336,7 +386,9 @@ class GaitOptimizer:
         arrays = lambda tree: jax.tree.map(jnp.asarray, tree)  # noqa: E731
         state = PopulationState(arrays(s["theta"]), arrays(s["opt_state"]),
                                 arrays(s["best_theta"]), float(s["best_value"]),
-                                int(s["iteration"]), int(s["rollouts"]))
+                                int(s["iteration"]), int(s["rollouts"]),
+                                jax.tree.map(np.asarray, s["archive_theta"]),
+                                np.asarray(s["archive_value"]))
         return self._place(state), list(payload["history"])
 
     # ------------------------------------------------------------------ run
@@ -376,9 +428,14 @@ class GaitOptimizer:
         return self.space.to_params(jax.tree.map(jnp.asarray, theta))
 
     def candidates(self, state: PopulationState) -> dict:
-        """Final population plus the best-so-far candidate, stacked (for selection)."""
-        best = jax.tree.map(lambda x: jnp.asarray(x)[None], state.best_theta)
-        return jax.tree.map(lambda p, b: jnp.concatenate([jnp.asarray(p), b], 0), state.theta, best)
+        """Final population plus the archive (best-so-far first), stacked (for selection).
+
+        With ``evaluation.selection_archive = 1`` the archive is the best-so-far alone.
+        """
+        order = np.argsort(state.archive_value, kind="stable")
+        archive = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[order]), state.archive_theta)
+        return jax.tree.map(lambda p, a: jnp.concatenate([jnp.asarray(p), a], 0),
+                            state.theta, archive)
 
 
 def _dict_diff(a, b, prefix="") -> list:

@@ -170,6 +170,9 @@ class PopulationSection(_Section):
     size: int = Field(16, ge=1, le=100000)
     spread: float = Field(0.5, ge=0.0)
     shard: bool = True
+    # true: every candidate of a step sees the same randomised models, pushes and ES
+    # perturbations (a fair ranking for selection); false: each candidate its own draws
+    common_random_numbers: bool = True
     # Truncation selection between gradient steps (null: never): every `select_every`
     # iterations the worst `select_fraction` of the candidates restart from copies of the
     # best ones, jittered by `select_jitter` (std in the unconstrained search space).
@@ -184,6 +187,9 @@ class EvaluationSection(_Section):
     seconds: float = Field(5.0, gt=0.0, le=120.0)
     seed: int = 2024
     selection_models: int = Field(8, ge=1, le=1024)
+    # The final selection scores the final population plus the best candidate of each of
+    # the `selection_archive` iterations with the lowest training values (1: the best-so-far).
+    selection_archive: int = Field(1, ge=1, le=1024)
     # Length of the rollouts that choose the final gait (null: the training rollouts' length,
     # with the training pushes); a number gives rollouts of that length with the evaluation's
     # pushes, on models the verification never sees.

@@ -881,7 +881,7 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
     # base body height above the floor (base upright, lowest foot touching)
     base_height = float(-min(bottoms))
     if base_height <= 0:
-        raise ctx.err("nominal", f"feet are not below the base in the nominal pose")
+        raise ctx.err("nominal", "feet are not below the base in the nominal pose")
 
     # full nominal qpos (base at x=y=0, upright, lowest foot just touching the floor)
     kinematics_at(q_nom)

@@ -86,7 +86,7 @@ def selection_scores(opt: GaitOptimizer, gaits: GaitParams, num_models: int, see
 
 def select_best(opt: GaitOptimizer, state, num_models: int, seed: int,
                 seconds: float | None = None):
-    """Re-score the final population and the best-so-far (see :func:`selection_scores`).
+    """Re-score the final population and the archive (see :func:`selection_scores`).
 
     Returns:
       ``(best GaitParams, scores of every candidate, index of the best)``.
@@ -195,7 +195,8 @@ def run_optimization(cfg: OptimizeConfig, out_dir, resume: bool = False, progres
     bar.close()
     files = write_history(history, out_dir)
 
-    _say(progress, f"[optimize] selecting the best of {cfg.population.size + 1} candidates on "
+    n_candidates = cfg.population.size + cfg.evaluation.selection_archive
+    _say(progress, f"[optimize] selecting the best of {n_candidates} candidates on "
                    f"{cfg.evaluation.selection_models} held-out models"
                    + (f" ({cfg.evaluation.selection_seconds:g} s rollouts)..."
                       if cfg.evaluation.selection_seconds else "..."))

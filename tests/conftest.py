@@ -19,11 +19,9 @@ JAX settings:
 from __future__ import annotations
 
 import importlib.util
-import os
 import sys
 from pathlib import Path
 
-import jax
 import pytest
 
 from quad_jax.cache import enable_compilation_cache  # noqa: E402

@@ -107,6 +107,23 @@ def test_nan_candidate_is_contained_in_population_step():
             assert np.all(np.isfinite(np.asarray(leaf)))
 
 
+def test_common_random_numbers_share_the_draws_across_candidates():
+    def loss(theta, key):  # a noisy loss: the key's draw shifts the minimum
+        return jnp.sum((theta["x"] - jax.random.normal(key, (2,))) ** 2), None
+
+    theta = {"x": jnp.zeros((3, 2))}  # three identical candidates
+    opt = optax.sgd(0.1)
+    opt_state = jax.vmap(opt.init)(theta)
+    est_fn = estimators.get_estimator("first_order")
+    key = jax.random.PRNGKey(3)
+    _, _, shared = population_step(loss, est_fn, opt, theta, opt_state, key)
+    _, _, own = population_step(loss, est_fn, opt, theta, opt_state, key,
+                                common_random_numbers=False)
+    assert np.allclose(shared.value, shared.value[0])
+    assert len(set(np.round(np.asarray(own.value), 6))) == 3
+    assert not np.allclose(own.grad["x"][0], own.grad["x"][1])
+
+
 def test_estimator_registry_errors():
     with pytest.raises(ValueError, match="unknown estimator 'spsa'"):
         estimators.get_estimator("spsa")

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from quad_jax.config import ConfigError, load_gait_file
-from quad_jax.optimize import GaitOptimizer, select_population
+from quad_jax.optimize import GaitOptimizer, select_population, update_archive
 from quad_jax.optimize_config import load_optimize_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,6 +25,7 @@ TINY = [
     "optimizer.learning_rate=0.3", "optimizer.schedule=constant", "optimizer.iterations=4",
     "initial_gait.step_time=0.5", "initial_gait.step_length=0.06", "objective.target_speed=0.6",
     "checkpoint_every=2", "population.select_every=2", "population.select_fraction=0.5",
+    "evaluation.selection_archive=3",
 ]
 
 
@@ -70,6 +71,9 @@ def test_same_seed_same_result_and_resume_equals_uninterrupted(tiny_cfg, tiny_ru
     for k, v in _theta_np(state_full).items():
         np.testing.assert_allclose(np.asarray(resumed.theta[k]), v, rtol=1e-6, atol=1e-7)
     assert resumed.best_value == pytest.approx(state_full.best_value, rel=1e-6)
+    np.testing.assert_allclose(resumed.archive_value, state_full.archive_value, rtol=1e-6)
+    for k, v in state_full.archive_theta.items():
+        np.testing.assert_allclose(resumed.archive_theta[k], v, rtol=1e-6, atol=1e-7)
     # a checkpoint from another config is refused with the differing key named
     other = load_optimize_config(None, TINY + ["seed=5"])
     with pytest.raises(ValueError, match="differs in seed"):
@@ -273,6 +277,16 @@ def test_selection_restarts_the_worst_candidates_from_the_best():
     np.testing.assert_array_equal(alone["b"], one["b"])
 
 
+def test_the_archive_keeps_the_best_candidates_in_fixed_slots():
+    archive = {"a": np.zeros((2, 3))}
+    values = np.full(2, np.inf)
+    for i, v in enumerate([5.0, 3.0, 4.0, np.nan, 9.0, 1.0]):
+        archive, values = update_archive(archive, values, {"a": np.full(3, float(i))}, v)
+    assert sorted(values) == [1.0, 3.0]  # nan and worse values never enter
+    assert sorted(archive["a"][:, 0]) == [1.0, 5.0]  # the candidates of values 3 and 1
+    assert archive["a"].shape == (2, 3)
+
+
 def test_the_default_config_file_holds_the_built_in_defaults():
     assert (load_optimize_config(ROOT / "configs" / "optimize_trot.yaml", []).model_dump()
             == load_optimize_config(None, []).model_dump())
@@ -282,10 +296,15 @@ def test_the_default_config_file_holds_the_built_in_defaults():
 def test_final_selection_on_training_or_longer_rollouts(tiny_run):
     from quad_jax.run import select_best, selection_scores
 
-    opt, state, _ = tiny_run
+    opt, state, history = tiny_run
     candidates = opt.candidates(state)
     n = jax.tree.leaves(candidates)[0].shape[0]
-    assert n == opt.cfg.population.size + 1  # final population + best-so-far
+    assert n == opt.cfg.population.size + 3  # final population + archive of 3
+    # the archive holds the 3 lowest per-iteration minima, the best-so-far first
+    minima = sorted(h["pop_min"] for h in history)
+    np.testing.assert_allclose(np.sort(state.archive_value), minima[:3], rtol=1e-6)
+    for k, v in state.best_theta.items():
+        np.testing.assert_allclose(np.asarray(candidates[k][opt.cfg.population.size]), v)
     best, scores, i = select_best(opt, state, num_models=2, seed=7)
     assert scores.shape == (n,) and i == int(np.argmin(scores))
     assert float(best.step_length) == pytest.approx(
