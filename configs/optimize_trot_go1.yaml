@@ -72,6 +72,10 @@ evaluation:              # verification of the best gait on unseen seeds
   seed: 2024
   selection_models: 8     # choose the final gait (final population + archive) on 8 models
   selection_archive: 1    # archive: the best candidate of the N best iterations (1: best-so-far)
+  # objective | cost_of_transport: the lowest CoT among candidates within the speed
+  # tolerance of the commanded speed and without a fall on the selection models
+  selection_metric: objective
+  selection_speed_tolerance: 0.03
   selection_seconds: 5.0  # on models of this length (null: the training rollouts)
   push: {force: [20.0, 60.0], start: [1.0, 2.0], duration: [0.1, 0.2]}
   native: true

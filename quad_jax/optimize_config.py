@@ -19,6 +19,7 @@ from quad_jax.search_space import OPTIONAL_FIELDS
 
 OPTIMIZERS = ("adam", "adamw", "sgd", "lamb")
 SCHEDULES = ("constant", "cosine", "warmup_cosine")
+SELECTION_METRICS = ("objective", "cost_of_transport")
 
 
 class _Section(BaseModel):
@@ -190,6 +191,17 @@ class EvaluationSection(_Section):
     # The final selection scores the final population plus the best candidate of each of
     # the `selection_archive` iterations with the lowest training values (1: the best-so-far).
     selection_archive: int = Field(1, ge=1, le=1024)
+    # What chooses the final gait: "objective" (the training objective), or
+    # "cost_of_transport": the lowest CoT among candidates within
+    # `selection_speed_tolerance` of the commanded speed that fall on no selection model
+    # (the objective decides if none does).
+    selection_metric: str = "objective"
+    selection_speed_tolerance: float = Field(0.03, gt=0.0, le=1.0)
+
+    @field_validator("selection_metric")
+    @classmethod
+    def _known_selection_metric(cls, v):
+        return _one_of("selection metric", v, SELECTION_METRICS)
     # Length of the rollouts that choose the final gait (null: the training rollouts' length,
     # with the training pushes); a number gives rollouts of that length with the evaluation's
     # pushes, on models the verification never sees.

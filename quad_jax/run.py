@@ -54,22 +54,63 @@ def write_history(history: list, out_dir: Path) -> dict:
 
 @functools.lru_cache(maxsize=4)
 def _selection_scorer(opt: GaitOptimizer, num_models: int, seconds: float | None):
-    """Jitted ``(gaits, key) -> costs``, built once per optimiser and setting."""
+    """Jitted ``(gaits, key) -> (costs, mean metrics)``, built once per optimiser and setting."""
     if seconds is None:
         loss = opt.make_loss(num_models)
     else:
         sim = build_simulator(opt.cfg, duration=seconds, robot=opt.sim.robot)
         loss = make_gait_loss(sim, opt.objective, opt.ranges, num_models,
                               push_ranges_from_config(opt.cfg.evaluation.push, sim))
-    return xla_options.jit(jax.vmap(lambda p, key: loss(p, key)[0], in_axes=(0, None)))
+
+    def score(params, key):
+        cost, (_, metrics) = loss(params, key)
+        keep = ("mean_forward_velocity", "cost_of_transport", "fell")
+        return cost, {k: metrics[k] for k in keep}
+
+    return xla_options.jit(jax.vmap(score, in_axes=(0, None)))
+
+
+# Score of a candidate that misses the constraints of the "cost_of_transport" selection:
+# this plus its objective, so such candidates rank after every qualifying one.
+UNQUALIFIED_OFFSET = 1e6
+
+
+def rank_for_selection(objective, speed, cot, fell, metric: str, target_speed: float,
+                       speed_tolerance: float) -> np.ndarray:
+    """Selection scores (lower is better) of candidates from their held-out results.
+
+    Args:
+      objective, speed, cot, fell: ``(N,)`` mean objective, forward speed, cost of
+        transport and fall fraction of each candidate over the selection models.
+      metric: ``"objective"``: the objective itself; ``"cost_of_transport"``: the CoT
+        of candidates within ``speed_tolerance`` (a fraction) of ``target_speed`` that
+        fell on none of the models, ``UNQUALIFIED_OFFSET + objective`` for the others.
+      target_speed: commanded forward speed, m/s.
+      speed_tolerance: allowed relative speed error of a qualifying candidate.
+
+    Returns:
+      ``(N,)`` scores; inf where the objective is not finite.
+    """
+    objective = np.asarray(objective, dtype=float)
+    if metric == "objective":
+        scores = objective
+    elif metric == "cost_of_transport":
+        speed_ok = np.abs(np.asarray(speed) - target_speed) <= speed_tolerance * target_speed
+        ok = speed_ok & (np.asarray(fell) == 0) & np.isfinite(np.asarray(cot, dtype=float))
+        scores = np.where(ok, np.asarray(cot, dtype=float), UNQUALIFIED_OFFSET + objective)
+    else:
+        raise ValueError(f"selection metric {metric!r}; allowed: objective, cost_of_transport")
+    return np.where(np.isfinite(objective), scores, np.inf)
 
 
 def selection_scores(opt: GaitOptimizer, gaits: GaitParams, num_models: int, seed: int,
-                     seconds: float | None = None) -> np.ndarray:
-    """Objective of each gait of a batch on held-out randomised models (inf if not finite).
+                     seconds: float | None = None, with_objective: bool = False):
+    """Selection score of each gait of a batch on held-out randomised models.
 
-    The scoring function is traced once per optimiser, ``num_models`` and ``seconds``,
-    so scoring the optimiser's and the grid's finalists compiles it once.
+    The score follows ``evaluation.selection_metric`` (see :func:`rank_for_selection`):
+    the objective, or the cost of transport of gaits that track the commanded speed
+    without a fall. The scoring function is traced once per optimiser, ``num_models``
+    and ``seconds``, so scoring the optimiser's and the grid's finalists compiles it once.
 
     Args:
       opt: the optimiser (simulator, objective and randomisation ranges).
@@ -78,10 +119,20 @@ def selection_scores(opt: GaitOptimizer, gaits: GaitParams, num_models: int, see
       seed: PRNG seed of those models (keep it apart from the verification's).
       seconds: rollout length; None scores with the training loss (its horizon and
         pushes), a number with rollouts that long and the evaluation's pushes.
+
+      with_objective: also return each gait's objective on those models.
+
+    Returns:
+      ``(N,)`` scores, lower is better, inf where the objective is not finite (with
+      ``with_objective``: ``(scores, objectives)``).
     """
-    scores = _selection_scorer(opt, num_models, seconds)(gaits, jax.random.PRNGKey(seed))
-    scores = np.asarray(scores, dtype=float)
-    return np.where(np.isfinite(scores), scores, np.inf)
+    costs, metrics = _selection_scorer(opt, num_models, seconds)(gaits, jax.random.PRNGKey(seed))
+    ev = opt.cfg.evaluation
+    scores = rank_for_selection(costs, metrics["mean_forward_velocity"],
+                                metrics["cost_of_transport"], metrics["fell"],
+                                ev.selection_metric, opt.cfg.objective.target_speed,
+                                ev.selection_speed_tolerance)
+    return (scores, np.asarray(costs, dtype=float)) if with_objective else scores
 
 
 def select_best(opt: GaitOptimizer, state, num_models: int, seed: int,
@@ -89,13 +140,14 @@ def select_best(opt: GaitOptimizer, state, num_models: int, seed: int,
     """Re-score the final population and the archive (see :func:`selection_scores`).
 
     Returns:
-      ``(best GaitParams, scores of every candidate, index of the best)``.
+      ``(best GaitParams, scores of every candidate, index of the best, objective of
+      every candidate)``.
     """
     candidates = opt.candidates(state)
-    scores = selection_scores(opt, jax.vmap(opt.space.to_params)(candidates), num_models, seed,
-                              seconds)
+    scores, objectives = selection_scores(opt, jax.vmap(opt.space.to_params)(candidates),
+                                          num_models, seed, seconds, with_objective=True)
     i = int(np.argmin(scores))
-    return opt.params_of(jax.tree.map(lambda x: x[i], candidates)), scores, i
+    return opt.params_of(jax.tree.map(lambda x: x[i], candidates)), scores, i, objectives
 
 
 def verify_gaits(cfg: OptimizeConfig, opt: GaitOptimizer, gaits: dict) -> tuple:
@@ -200,8 +252,9 @@ def run_optimization(cfg: OptimizeConfig, out_dir, resume: bool = False, progres
                    f"{cfg.evaluation.selection_models} held-out models"
                    + (f" ({cfg.evaluation.selection_seconds:g} s rollouts)..."
                       if cfg.evaluation.selection_seconds else "..."))
-    best, scores, index = select_best(opt, state, cfg.evaluation.selection_models,
-                                      cfg.evaluation.seed + 1, cfg.evaluation.selection_seconds)
+    best, _, index, objectives = select_best(opt, state, cfg.evaluation.selection_models,
+                                             cfg.evaluation.seed + 1,
+                                             cfg.evaluation.selection_seconds)
     gait_path = gait_config.write_gait_file(
         out_dir / "best_gait.yaml", best, swing="bezier",
         leg=gait_config.LegConfig(l1=opt.sim.robot.spec.l1, l2=opt.sim.robot.spec.l2))
@@ -238,7 +291,8 @@ def run_optimization(cfg: OptimizeConfig, out_dir, resume: bool = False, progres
         "rollouts": state.rollouts,
         "initial_objective": first.get("pop_min"),
         "initial_gait_objective": verification["initial"]["objective"],
-        "final_objective": float(scores[index]),
+        "final_objective": float(objectives[index]),
+        "selection_metric": cfg.evaluation.selection_metric,
         "best_training_objective": state.best_value,
         "selected_candidate": index,
         "best_gait": gait_config.gait_config_from_params(best, "bezier").model_dump(),

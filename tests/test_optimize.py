@@ -183,6 +183,11 @@ def test_bad_optimizer_configs_are_clear_errors(tmp_path, capsys):
     assert load_optimize_config(None, ["sim.remat=null"]).sim.remat is None
     with pytest.raises(ConfigError, match=r"population.select_fraction"):
         load_optimize_config(None, ["population.select_fraction=1.5"])
+    with pytest.raises(ConfigError, match=r"evaluation.selection_metric.*'cot'.*allowed: "
+                                          r"objective, cost_of_transport"):
+        load_optimize_config(None, ["evaluation.selection_metric=cot"])
+    with pytest.raises(ConfigError, match=r"evaluation.selection_archive"):
+        load_optimize_config(None, ["evaluation.selection_archive=0"])
     with pytest.raises(ConfigError, match=r"search_space.optimise.*'cadence'"):
         load_optimize_config(None, ["search_space.optimise=[cadence]"])
     with pytest.raises(ConfigError, match="key=value"):
@@ -287,6 +292,27 @@ def test_the_archive_keeps_the_best_candidates_in_fixed_slots():
     assert archive["a"].shape == (2, 3)
 
 
+def test_cost_of_transport_selection_keeps_only_tracking_gaits_without_falls():
+    from quad_jax.run import UNQUALIFIED_OFFSET, rank_for_selection
+
+    objective = np.array([1.0, 2.0, 3.0, 4.0, np.nan])
+    speed = np.array([1.00, 1.02, 0.90, 1.01, 1.0])  # the third misses a 3 % tolerance
+    cot = np.array([0.40, 0.30, 0.10, 0.20, 0.1])
+    fell = np.array([0.0, 0.0, 0.0, 0.125, 0.0])  # the fourth fell once
+    by_cot = rank_for_selection(objective, speed, cot, fell, "cost_of_transport", 1.0, 0.03)
+    np.testing.assert_allclose(by_cot[:4], [0.40, 0.30, UNQUALIFIED_OFFSET + 3.0,
+                                            UNQUALIFIED_OFFSET + 4.0])
+    assert by_cot[4] == np.inf and int(np.argmin(by_cot)) == 1
+    by_objective = rank_for_selection(objective, speed, cot, fell, "objective", 1.0, 0.03)
+    assert int(np.argmin(by_objective)) == 0 and by_objective[4] == np.inf
+    # nobody qualifies: the objective decides
+    none_ok = rank_for_selection(objective[:4], speed[:4] + 0.5, cot[:4], fell[:4],
+                                 "cost_of_transport", 1.0, 0.03)
+    assert int(np.argmin(none_ok)) == 0
+    with pytest.raises(ValueError, match="allowed: objective, cost_of_transport"):
+        rank_for_selection(objective, speed, cot, fell, "speed", 1.0, 0.03)
+
+
 def test_the_default_config_file_holds_the_built_in_defaults():
     assert (load_optimize_config(ROOT / "configs" / "optimize_trot.yaml", []).model_dump()
             == load_optimize_config(None, []).model_dump())
@@ -305,14 +331,15 @@ def test_final_selection_on_training_or_longer_rollouts(tiny_run):
     np.testing.assert_allclose(np.sort(state.archive_value), minima[:3], rtol=1e-6)
     for k, v in state.best_theta.items():
         np.testing.assert_allclose(np.asarray(candidates[k][opt.cfg.population.size]), v)
-    best, scores, i = select_best(opt, state, num_models=2, seed=7)
+    best, scores, i, objectives = select_best(opt, state, num_models=2, seed=7)
     assert scores.shape == (n,) and i == int(np.argmin(scores))
+    np.testing.assert_array_equal(scores, objectives)  # the default metric: the objective
     assert float(best.step_length) == pytest.approx(
         float(opt.params_of(jax.tree.map(lambda x: x[i], candidates)).step_length))
     gaits = jax.vmap(opt.space.to_params)(candidates)
     np.testing.assert_allclose(selection_scores(opt, gaits, 2, 7), scores, rtol=1e-6)
     # 1 s rollouts with the evaluation's pushes score the same candidates differently
-    _, long_scores, j = select_best(opt, state, num_models=2, seed=7, seconds=1.0)
+    _, long_scores, j, _ = select_best(opt, state, num_models=2, seed=7, seconds=1.0)
     assert np.all(np.isfinite(long_scores)) and j == int(np.argmin(long_scores))
     assert not np.allclose(long_scores, scores)
 
