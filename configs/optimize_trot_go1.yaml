@@ -1,8 +1,9 @@
 # The `go1` robot's trot optimised for a commanded 0.8 m/s:
 #   quad-jax optimize --config configs/optimize_trot_go1.yaml --out runs/trot_go1
-# As the default job (configs/optimize_trot.yaml) except 8 candidates x 2 randomised models
-# per step and no truncation selection: on go1 one model per step tracks 0.8 m/s only to
-# 5.0 % (README, "Optimiser vs grid search"). Override any key with --set key=value.
+# As the default job (configs/optimize_trot.yaml) except: the CoT weighted 1 and falls 20
+# (go1 falls under pushes where the planar robot does not), and the final gait chosen on
+# 16 held-out models from the final population plus an archive of the 8 best iterations'
+# best candidates (README, "Optimiser vs grid search"). Override any key with --set key=value.
 robot: go1
 seed: 0
 checkpoint_every: 10
@@ -29,10 +30,10 @@ search_space:
 objective:
   target_speed: 0.8      # m/s
   weights: {speed: 50.0, cost_of_transport: 1.0, stability: 2.0, height: 20.0,
-            slip: 0.5, torque_saturation: 2.0, fall: 5.0, drift: 1.0}
+            slip: 0.5, torque_saturation: 2.0, fall: 20.0, drift: 1.0}
 
 randomization:           # expected cost over this many randomised models per iteration
-  num_models: 2
+  num_models: 1
   friction: [0.7, 1.1]
   mass_scale: [0.95, 1.05]
   payload: [0.0, 1.0]
@@ -54,7 +55,7 @@ optimizer:
   iterations: 40
 
 population:
-  size: 8
+  size: 16
   spread: 0.5
   shard: true
   # true: every candidate of a step sees the same randomised models, pushes and ES
@@ -62,7 +63,7 @@ population:
   common_random_numbers: true
   # truncation selection: every N iterations the worst fraction (at least one candidate)
   # restarts from jittered copies of the best (null: never)
-  select_every: null
+  select_every: 2
   select_fraction: 0.25
   select_jitter: 0.1
 
@@ -70,8 +71,8 @@ evaluation:              # verification of the best gait on unseen seeds
   num_rollouts: 32
   seconds: 5.0
   seed: 2024
-  selection_models: 8     # choose the final gait (final population + archive) on 8 models
-  selection_archive: 1    # archive: the best candidate of the N best iterations (1: best-so-far)
+  selection_models: 16    # choose the final gait (final population + archive) on 16 models
+  selection_archive: 8    # archive: the best candidate of the N best iterations (1: best-so-far)
   # objective | cost_of_transport: the lowest CoT among candidates within the speed
   # tolerance of the commanded speed and without a fall on the selection models
   selection_metric: objective

@@ -368,7 +368,14 @@ def test_the_go1_config_differs_from_the_default_only_where_it_says():
     go1 = load_optimize_config(ROOT / "configs" / "optimize_trot_go1.yaml", []).model_dump()
     default = load_optimize_config(None, []).model_dump()
     assert (go1["robot"], go1["objective"]["target_speed"]) == ("go1", 0.8)
-    assert (go1["population"]["size"], go1["randomization"]["num_models"],
-            go1["population"]["select_every"]) == (8, 2, None)
-    for section in ("sim", "search_space", "estimator", "optimizer", "evaluation"):
+    weights, default_weights = go1["objective"]["weights"], default["objective"]["weights"]
+    assert (weights["cost_of_transport"], weights["fall"]) == (1.0, 20.0)
+    assert ({k: v for k, v in weights.items() if k not in ("cost_of_transport", "fall")}
+            == {k: v for k, v in default_weights.items() if k not in ("cost_of_transport", "fall")})
+    ev, default_ev = go1["evaluation"], default["evaluation"]
+    assert (ev["selection_models"], ev["selection_archive"]) == (16, 8)
+    assert ({k: v for k, v in ev.items() if not k.startswith("selection_")}
+            == {k: v for k, v in default_ev.items() if not k.startswith("selection_")})
+    for section in ("sim", "search_space", "estimator", "optimizer", "population",
+                    "randomization"):
         assert go1[section] == default[section], section
