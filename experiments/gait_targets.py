@@ -50,8 +50,8 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
     t0 = time.perf_counter()
     opt = GaitOptimizer(cfg)
     state, history = opt.run()
-    best, _, _, _ = select_best(opt, state, cfg.evaluation.selection_models, cfg.evaluation.seed + 1,
-                             cfg.evaluation.selection_seconds)
+    best, _, _, _ = select_best(opt, state, cfg.evaluation.selection_models,
+                                cfg.evaluation.seed + 1, cfg.evaluation.selection_seconds)
     t_opt = time.perf_counter() - t0
     gaits = {"optimiser": best}
     out = {"optimiser": {"rollouts": state.rollouts, "wall_s": t_opt,

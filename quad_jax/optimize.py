@@ -49,8 +49,8 @@ class PopulationState(NamedTuple):
     rollouts: int
     # the best candidate of each of the iterations with the lowest training values
     # (leading axis: ``evaluation.selection_archive``; unfilled slots have value inf)
-    archive_theta: dict = None
-    archive_value: np.ndarray = None
+    archive_theta: dict
+    archive_value: np.ndarray
 
 
 def make_optimizer(cfg) -> optax.GradientTransformation:
@@ -328,12 +328,11 @@ class GaitOptimizer:
         values = np.asarray(est.value, dtype=float)
         i_best = int(np.argmin(values))
         best_theta, best_value = state.best_theta, state.best_value
+        winner = jax.tree.map(lambda x: np.asarray(x[i_best]), state.theta)
         if values[i_best] < best_value:
-            best_value = float(values[i_best])
-            best_theta = jax.tree.map(lambda x: np.asarray(x[i_best]), state.theta)
-        archive_theta, archive_value = update_archive(
-            state.archive_theta, state.archive_value,
-            jax.tree.map(lambda x: np.asarray(x[i_best]), state.theta), values[i_best])
+            best_value, best_theta = float(values[i_best]), winner
+        archive_theta, archive_value = update_archive(state.archive_theta, state.archive_value,
+                                                      winner, values[i_best])
         terms, metrics = est.aux
         stats = {
             "iteration": state.iteration + 1,

@@ -197,17 +197,17 @@ class EvaluationSection(_Section):
     # (the objective decides if none does).
     selection_metric: str = "objective"
     selection_speed_tolerance: float = Field(0.03, gt=0.0, le=1.0)
-
-    @field_validator("selection_metric")
-    @classmethod
-    def _known_selection_metric(cls, v):
-        return _one_of("selection metric", v, SELECTION_METRICS)
     # Length of the rollouts that choose the final gait (null: the training rollouts' length,
     # with the training pushes); a number gives rollouts of that length with the evaluation's
     # pushes, on models the verification never sees.
     selection_seconds: float | None = Field(5.0, gt=0.0, le=120.0)
     push: PushSection = PushSection()
     native: bool = True
+
+    @field_validator("selection_metric")
+    @classmethod
+    def _known_selection_metric(cls, v):
+        return _one_of("selection metric", v, SELECTION_METRICS)
 
 
 class OutputSection(_Section):

@@ -29,7 +29,7 @@ from quad_jax import config as gait_config
 from quad_jax import xla_options
 from quad_jax.evaluate import make_gait_loss, make_verification, summarize_verification
 from quad_jax.optimize import GaitOptimizer, build_simulator, push_ranges_from_config
-from quad_jax.optimize_config import OptimizeConfig, dump_config
+from quad_jax.optimize_config import SELECTION_METRICS, OptimizeConfig, dump_config
 from quad_jax.planner import GaitParams
 
 
@@ -99,7 +99,7 @@ def rank_for_selection(objective, speed, cot, fell, metric: str, target_speed: f
         ok = speed_ok & (np.asarray(fell) == 0) & np.isfinite(np.asarray(cot, dtype=float))
         scores = np.where(ok, np.asarray(cot, dtype=float), UNQUALIFIED_OFFSET + objective)
     else:
-        raise ValueError(f"selection metric {metric!r}; allowed: objective, cost_of_transport")
+        raise ValueError(f"selection metric {metric!r}; allowed: {', '.join(SELECTION_METRICS)}")
     return np.where(np.isfinite(objective), scores, np.inf)
 
 
@@ -119,7 +119,6 @@ def selection_scores(opt: GaitOptimizer, gaits: GaitParams, num_models: int, see
       seed: PRNG seed of those models (keep it apart from the verification's).
       seconds: rollout length; None scores with the training loss (its horizon and
         pushes), a number with rollouts that long and the evaluation's pushes.
-
       with_objective: also return each gait's objective on those models.
 
     Returns:
