@@ -64,6 +64,7 @@ population:
   select_every: 2
   select_fraction: 0.25
   select_jitter: 0.1
+  islands: 1             # selection only within this many equal blocks (must divide size)
 
 evaluation:              # verification of the best gait on unseen seeds
   num_rollouts: 32

@@ -110,32 +110,41 @@ def population_step(loss_fn, estimator, optimizer, theta, opt_state, key,
     return new_theta, new_opt, est
 
 
-def select_population(theta, opt_state, values, key, fraction: float, jitter: float):
+def select_population(theta, opt_state, values, key, fraction: float, jitter: float,
+                      islands: int = 1):
     """Truncation selection: the worst candidates restart from jittered copies of the best.
 
-    The ``k = max(1, int(P * fraction))`` candidates with the highest ``values``
-    (non-finite values count as worst) take the ``theta`` and optimiser state of the
-    ``k`` best, plus Gaussian noise of std ``jitter`` on ``theta`` so the copies explore
-    apart. A population of one is returned unchanged.
+    The population is split into ``islands`` equal blocks of consecutive candidates
+    (``P / islands`` each); in every block the ``k = max(1, int(P / islands * fraction))``
+    candidates with the highest ``values`` (non-finite values count as worst) take the
+    ``theta`` and optimiser state of the block's ``k`` best, plus Gaussian noise of std
+    ``jitter`` on ``theta`` so the copies explore apart. Copies never cross blocks, so one
+    lineage cannot take the whole population. A block of one is left unchanged.
 
     Args:
       theta: population pytree with a leading candidate axis ``P``.
       opt_state: the vmapped optimiser state (leading axis ``P`` on every array leaf).
       values: ``(P,)`` losses that rank the candidates.
       key: PRNG key of the jitter.
-      fraction: share of the population replaced, in (0, 1).
+      fraction: share of each island replaced, in (0, 1).
       jitter: noise std in the unconstrained search space.
+      islands: number of blocks; must divide ``P``.
 
     Returns:
       ``(theta, opt_state)`` with the same structure and shapes.
     """
     size = values.shape[0]
-    if size < 2:
+    if size % islands:
+        raise ValueError(f"population.islands = {islands} must divide population.size = {size}")
+    block = size // islands
+    if block < 2:
         return theta, opt_state
-    k = max(1, int(size * fraction))
-    order = jnp.argsort(jnp.where(jnp.isfinite(values), values, jnp.inf))
-    source = jnp.arange(size).at[order[size - k:]].set(order[:k])
-    replaced = jnp.zeros(size, bool).at[order[size - k:]].set(True)
+    k = max(1, int(block * fraction))
+    ranked = jnp.where(jnp.isfinite(values), values, jnp.inf).reshape(islands, block)
+    order = jnp.argsort(ranked, axis=1) + (block * jnp.arange(islands))[:, None]
+    worst, best = order[:, block - k:].ravel(), order[:, :k].ravel()
+    source = jnp.arange(size).at[worst].set(best)
+    replaced = jnp.zeros(size, bool).at[worst].set(True)
     leaves, treedef = jax.tree.flatten(theta)
     keys = jax.random.split(key, len(leaves))
 
@@ -288,7 +297,7 @@ class GaitOptimizer:
                                      differentiates=est.name != "zeroth_order")
         pop = cfg.population
         self._select = jax.jit(lambda th, st, v, k: select_population(
-            th, st, v, k, pop.select_fraction, pop.select_jitter))
+            th, st, v, k, pop.select_fraction, pop.select_jitter, pop.islands))
 
     def make_loss(self, num_models: int):
         """The training loss on gaits: ``loss(params, key)`` over ``num_models`` models."""

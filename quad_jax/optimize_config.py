@@ -181,6 +181,16 @@ class PopulationSection(_Section):
     select_every: int | None = Field(2, ge=1)
     select_fraction: float = Field(0.25, gt=0.0, lt=1.0)
     select_jitter: float = Field(0.1, ge=0.0)
+    # Selection within `islands` equal blocks of consecutive candidates only (1: the whole
+    # population), so that one lineage cannot take every candidate; must divide `size`.
+    islands: int = Field(1, ge=1)
+
+    @model_validator(mode="after")
+    def _islands_divide_size(self):
+        if self.size % self.islands:
+            raise ValueError(f"population.islands = {self.islands} must divide "
+                             f"population.size = {self.size}")
+        return self
 
 
 class EvaluationSection(_Section):

@@ -188,6 +188,9 @@ def test_bad_optimizer_configs_are_clear_errors(tmp_path, capsys):
         load_optimize_config(None, ["evaluation.selection_metric=cot"])
     with pytest.raises(ConfigError, match=r"evaluation.selection_archive"):
         load_optimize_config(None, ["evaluation.selection_archive=0"])
+    with pytest.raises(ConfigError, match=r"population.islands = 3 must divide "
+                                          r"population.size = 16"):
+        load_optimize_config(None, ["population.islands=3"])
     with pytest.raises(ConfigError, match=r"search_space.optimise.*'cadence'"):
         load_optimize_config(None, ["search_space.optimise=[cadence]"])
     with pytest.raises(ConfigError, match="key=value"):
@@ -280,6 +283,27 @@ def test_selection_restarts_the_worst_candidates_from_the_best():
     alone, _ = select_population(one, ({"count": jnp.array([5])}, jnp.array(0.5)),
                                  values[:1], key, fraction=0.5, jitter=0.1)
     np.testing.assert_array_equal(alone["b"], one["b"])
+
+
+def test_island_selection_copies_only_within_each_island():
+    theta = {"b": jnp.arange(8.0)}
+    opt_state = ({"count": jnp.arange(8)},)
+    # island 0 (candidates 0-3): best 1, worst 3; island 1 (4-7): best 6, worst 5
+    values = jnp.array([5.0, 1.0, 2.0, 8.0, 3.0, 9.0, 0.0, 4.0])
+    key = jax.random.PRNGKey(0)
+    new, state = select_population(theta, opt_state, values, key, fraction=0.25, jitter=0.0,
+                                   islands=2)
+    np.testing.assert_array_equal(new["b"], [0.0, 1.0, 2.0, 1.0, 4.0, 6.0, 6.0, 7.0])
+    np.testing.assert_array_equal(state[0]["count"], [0, 1, 2, 1, 4, 6, 6, 7])
+    # one island: the global best (6) takes the two worst places
+    whole, _ = select_population(theta, opt_state, values, key, fraction=0.25, jitter=0.0)
+    np.testing.assert_array_equal(whole["b"], [0.0, 1.0, 2.0, 6.0, 4.0, 1.0, 6.0, 7.0])
+    # islands of one candidate: nothing to select
+    same, _ = select_population(theta, opt_state, values, key, fraction=0.25, jitter=0.1,
+                                islands=8)
+    np.testing.assert_array_equal(same["b"], theta["b"])
+    with pytest.raises(ValueError, match="islands = 3 must divide population.size = 8"):
+        select_population(theta, opt_state, values, key, fraction=0.25, jitter=0.0, islands=3)
 
 
 def test_the_archive_keeps_the_best_candidates_in_fixed_slots():
