@@ -7,7 +7,8 @@ config (``seed`` aside; a key a run's config lacks, one added to the project aft
 run, counts with its current default, which keeps the behaviour from before it existed);
 within a group every seed must appear
 once and every run must share the grid gait's CoT (the ratios' denominator). Per group it
-reports the median CoT ratio and how many seeds meet 0.7x; over all runs, the Pearson
+reports the median CoT ratio, how many seeds meet 0.7x and how many fell at least once on
+the unseen rollouts; over all runs, the Pearson
 correlation of the ratio with the gait's period, duty and swing time ``(1 - duty) T``, and
 with the run's best training value over the runs whose objective weights equal the first
 run's (other weights put the objective on another scale).
@@ -122,6 +123,7 @@ def pool_group(group: list[dict]) -> dict:
     return {"runs": [run["path"] for run in group], "grid_cot": grid, "seeds": rows,
             "median_cot_ratio": float(np.median(ratios)),
             "seeds_meeting": int(sum(r <= TARGET_RATIO for r in ratios)),
+            "seeds_with_falls": int(sum(r["falls"] > 0 for r in rows)),
             "num_seeds": len(rows)}
 
 
@@ -176,11 +178,12 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
-    print(f"{'seeds':>5} | {'meet 0.7x':>9} | {'median CoT / grid':>17} | config")
+    print(f"{'seeds':>5} | {'meet 0.7x':>9} | {'with falls':>10} | {'median CoT / grid':>17} | "
+          "config")
     for g in result["groups"]:
         name = ", ".join(g["differs_from_first_at"]) or "the first run's"
-        print(f"{g['num_seeds']:5d} | {g['seeds_meeting']:9d} | {g['median_cot_ratio']:17.4f} | "
-              f"{name}")
+        print(f"{g['num_seeds']:5d} | {g['seeds_meeting']:9d} | {g['seeds_with_falls']:10d} | "
+              f"{g['median_cot_ratio']:17.4f} | {name}")
     c = result["correlations"]
     print(f"Pearson r with the CoT ratio over {c['num_runs']} runs: period {c['r_step_time']:.2f}, "
           f"duty {c['r_duty']:.2f}, swing time {c['r_swing_time']:.2f}; best training value "

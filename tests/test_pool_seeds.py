@@ -7,14 +7,15 @@ import pytest
 from quad_jax.optimize_config import OptimizeConfig
 
 
-def _write_run(folder, seeds, ratios, grid_cot=0.4, overrides=None, drop=None):
+def _write_run(folder, seeds, ratios, grid_cot=0.4, overrides=None, drop=None, falls=()):
     config = OptimizeConfig().model_dump()
     for section, values in (overrides or {}).items():
         config[section].update(values)
     if drop:  # a run from before this key existed
         section, key = drop
         del config[section][key]
-    rows = [{"seed": s, "cot_ratio_vs_grid": r, "mean_forward_velocity": 1.0, "falls": 0,
+    rows = [{"seed": s, "cot_ratio_vs_grid": r, "mean_forward_velocity": 1.0,
+             "falls": int(s in falls),
              "final_training_objective": 1.0 + r, "gait": {"step_time": 0.4 + r, "duty": 0.5}}
             for s, r in zip(seeds, ratios)]
     folder.mkdir()
@@ -27,7 +28,7 @@ def _write_run(folder, seeds, ratios, grid_cot=0.4, overrides=None, drop=None):
 def test_runs_pool_by_config_and_seeds_count_once(tmp_path, load_experiment, capsys):
     module = load_experiment("pool_seeds")
     a = _write_run(tmp_path / "a", [0, 1, 2], [0.60, 0.80, 0.71], drop=("population", "islands"))
-    b = _write_run(tmp_path / "b", [3, 4], [0.69, 0.75])
+    b = _write_run(tmp_path / "b", [3, 4], [0.69, 0.75], falls=(4,))
     c = _write_run(tmp_path / "c", [0, 1], [0.5, 0.9], overrides={"population": {"islands": 4}})
     out = tmp_path / "pooled.json"
     assert module.main([str(a), str(b), str(c), "--out", str(out)]) == 0
@@ -37,6 +38,7 @@ def test_runs_pool_by_config_and_seeds_count_once(tmp_path, load_experiment, cap
     assert [r["seed"] for r in first["seeds"]] == [0, 1, 2, 3, 4]
     assert first["median_cot_ratio"] == pytest.approx(0.71)
     assert first["seeds_meeting"] == 2
+    assert first["seeds_with_falls"] == 1  # seed 4
     assert islands["differs_from_first_at"] == ["population.islands"]
     assert islands["median_cot_ratio"] == pytest.approx(0.7)
     # ratio = training value - 1 = step time - 0.4 in the fixture: perfectly correlated
