@@ -5,10 +5,9 @@ Seed-to-seed spread is large, so a lever measured on six seeds is best checked o
 fresh ones in a second run; this script puts such runs together. Runs are grouped by their
 config (``seed`` aside; a key a run's config lacks, one added to the project after the
 run, counts with its current default, which keeps the behaviour from before it existed);
-within a group every seed must appear
-once and every run must share the grid gait's CoT (the ratios' denominator). Per group it
-reports the median CoT ratio, how many seeds meet 0.7x and how many fell at least once on
-the unseen rollouts; over all runs, the Pearson
+within a group every seed must appear once and every run must share the grid gait's CoT
+(the ratios' denominator). Per group it reports the median CoT ratio, how many seeds meet
+0.7x and how many fell at least once on the unseen rollouts; over all runs, the Pearson
 correlation of the ratio with the gait's period, duty and swing time ``(1 - duty) T``, and
 with the run's best training value over the runs whose objective weights equal the first
 run's (other weights put the objective on another scale).
