@@ -22,7 +22,9 @@ initial_gait:            # start from a hand-picked trot (the robot's stance dep
 search_space:
   # step_length, step_height and the Bezier swing are always optimised
   # axial_support: how far the stance legs' weight feed-forward leans along the leg
-  optimise: [step_time, duty, z_base, axial_support]   # also allowed: penetration, offsets
+  # also allowed: penetration, stance_stiffness, stance_damping (multipliers of the
+  # robot's PD gains on stance legs), offsets
+  optimise: [step_time, duty, z_base, axial_support]
   bounds: {}             # robot-scaled defaults; e.g. step_time: [0.25, 0.8]
 
 objective:

@@ -86,7 +86,8 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
             **{k: float(x) for k, x in parts.items()}}
     out["optimiser"]["gait"] = {k: float(getattr(best, k)) for k in
                                 ("step_time", "step_length", "step_height", "z_base", "duty",
-                                 "penetration", "axial_support")}
+                                 "penetration", "axial_support", "stance_stiffness",
+                                 "stance_damping")}
     return out
 
 

@@ -8,7 +8,8 @@ The tutorial's format is accepted as is::
 
 Optional gait keys: ``name`` (a named gait supplying offsets and duty),
 ``duty``, ``swing`` (``sine`` | ``bezier``), ``swing_controls`` (list of
-``[x, lift]`` interior Bezier points), ``penetration``, ``axial_support``.
+``[x, lift]`` interior Bezier points), ``penetration``, ``axial_support``,
+``stance_stiffness``, ``stance_damping``.
 """
 
 from __future__ import annotations
@@ -55,6 +56,9 @@ class GaitConfig(_Strict):
     swing_controls: list[list[float]] | None = Field(None, min_length=1)
     penetration: float = 0.0  # may be negative (a shallower mid-stance); reach is checked
     axial_support: float = Field(0.0, ge=-2.0, le=2.0)
+    # multipliers of the robot's PD gains on stance legs (1 = the robot's own)
+    stance_stiffness: float = Field(1.0, gt=0.0, le=10.0)
+    stance_damping: float = Field(1.0, gt=0.0, le=10.0)
 
     @pydantic.field_validator("name")
     @classmethod
@@ -175,7 +179,7 @@ def gait_params(gait: GaitConfig, dtype=None) -> GaitParams:
     controls = None if gait.swing_controls is None else np.asarray(gait.swing_controls)
     return GaitParams.create(gait.step_time, gait.step_length, gait.step_height, gait.z_base,
                              duty, offsets, controls, gait.penetration, gait.axial_support,
-                             dtype=dtype)
+                             gait.stance_stiffness, gait.stance_damping, dtype=dtype)
 
 
 def leg_geometry(leg: LegConfig) -> LegGeometry:
@@ -195,6 +199,8 @@ def gait_config_from_params(params: GaitParams, swing: str = "bezier") -> GaitCo
         swing_controls=[[float(v) for v in row] for row in np.asarray(params.swing_controls)],
         penetration=to_float(params.penetration),
         axial_support=to_float(params.axial_support),
+        stance_stiffness=to_float(params.stance_stiffness),
+        stance_damping=to_float(params.stance_damping),
     )
 
 

@@ -2,8 +2,8 @@
 
 :func:`native_rollout` runs exactly the loop of :meth:`quad_jax.sim.Simulator.rollout`
 -- same start state (``sim.settled_data``), same open-loop joint commands
-(``sim.joint_commands``, ramp included), same PD (``Kp angle_diff + Kd``, torque
-limits), same push, same logged fields and fall rule -- but steps the model with
+(``sim.joint_commands``, ramp and per-step gains included), same PD (``Kp angle_diff +
+Kd``, torque limits), same push, same logged fields and fall rule -- but steps the model with
 ``mujoco.mj_step`` in float64. Metrics come from the same
 :func:`quad_jax.sim.rollout_metrics`, so an MJX and a native run of one gait are
 directly comparable (:func:`compare_mjx_native`).
@@ -28,7 +28,7 @@ import numpy as np
 
 from quad_jax import xla_options
 from quad_jax.planner import GaitParams
-from quad_jax.sim import Push, RolloutLog, Simulator, rollout_metrics
+from quad_jax.sim import JointCommands, Push, RolloutLog, Simulator, rollout_metrics
 
 # Caches of compiled functions per Simulator (the Simulator is static structure; one
 # compile per Simulator instead of one per call).
@@ -89,17 +89,17 @@ def _metrics_fn(sim: Simulator, num_steps: int):
     return fns[num_steps]
 
 
-def joint_command_table(sim: Simulator, params: GaitParams, num_steps: int | None = None):
-    """Desired joint angles, velocities and feed-forward torques ``(T, J)`` per control step.
+def joint_command_table(sim: Simulator, params: GaitParams,
+                        num_steps: int | None = None) -> JointCommands:
+    """The controller's commands (:class:`~quad_jax.sim.JointCommands`, each ``(T, J)``)
+    for every control step, as NumPy float64.
 
     Exactly the times the MJX rollout uses (``t_i = i * control_dt``), in one call.
     """
     n = sim.num_steps if num_steps is None else int(num_steps)
     dtype = jnp.asarray(params.step_time).dtype
     t = jnp.arange(n).astype(dtype) * sim.control_dt
-    q_des, qd_des, tau_ff = _commands_fn(sim)(params, t)
-    return (np.asarray(q_des, dtype=float), np.asarray(qd_des, dtype=float),
-            np.asarray(tau_ff, dtype=float))
+    return JointCommands(*(np.asarray(x, dtype=float) for x in _commands_fn(sim)(params, t)))
 
 
 def _angle_diff(target, current):
@@ -178,10 +178,10 @@ def _run(sim, params, data, push, realtime, viewer, num_steps):
     m = sim.mj_model
     cfg = sim.config
     n = sim.num_steps if num_steps is None else int(num_steps)
-    q_cmd, qd_cmd, ff_cmd = joint_command_table(sim, params, n)
+    cmd = joint_command_table(sim, params, n)
     qadr, vadr, act, feet = sim._qadr, sim._vadr, sim._act, sim._feet
     base_id = sim._base
-    kp, kd, lim = (np.asarray(v, dtype=float) for v in (sim._kp, sim._kd, sim._limits))
+    lim = np.asarray(sim._limits, dtype=float)
     radius = np.asarray(sim._foot_radius, dtype=float)
     fall_z = cfg.fall_height_fraction * float(np.asarray(sim.target_base_height(params)))
     cos_tilt = np.cos(cfg.fall_tilt)
@@ -204,7 +204,7 @@ def _run(sim, params, data, push, realtime, viewer, num_steps):
     log = {
         "t": np.zeros(n), "base_pos": np.zeros((n, 3)), "base_rpy": np.zeros((n, 3)),
         "base_vel": np.zeros((n, 3)), "q": np.zeros((n, nj)), "qd": np.zeros((n, nj)),
-        "q_des": q_cmd.copy(), "tau": np.zeros((n, nj)), "tau_raw": np.zeros((n, nj)),
+        "q_des": cmd.q.copy(), "tau": np.zeros((n, nj)), "tau_raw": np.zeros((n, nj)),
         "feet_pos": np.zeros((n, 4, 3)), "contacts": np.zeros((n, 4), bool),
         "qpos": np.zeros((n, nq)), "valid": np.zeros(n, bool),
     }
@@ -216,7 +216,8 @@ def _run(sim, params, data, push, realtime, viewer, num_steps):
     for i in range(n):
         t = i * dt_c
         q, qd = data.qpos[qadr].copy(), data.qvel[vadr].copy()
-        tau_raw = kp * _angle_diff(q_cmd[i], q) + kd * (qd_cmd[i] - qd) + ff_cmd[i]
+        tau_raw = (cmd.kp[i] * _angle_diff(cmd.q[i], q) + cmd.kd[i] * (cmd.qd[i] - qd)
+                   + cmd.tau_ff[i])
         tau = np.clip(tau_raw, -lim, lim)
         if watching:
             with viewer.lock():

@@ -211,7 +211,11 @@ def default_bounds(sim: Simulator, cfg: OptimizeConfig) -> SearchBounds:
         step_length=Bounds(*length), step_height=Bounds(*height), z_base=Bounds(*z),
         duty=Bounds(*duty), penetration=Bounds(*penetration),
         axial_support=(Bounds(*given.axial_support) if given.axial_support
-                       else SearchBounds.axial_support), swing_x=Bounds(*swing_x),
+                       else SearchBounds.axial_support),
+        stance_stiffness=(Bounds(*given.stance_stiffness) if given.stance_stiffness
+                          else SearchBounds.stance_stiffness),
+        stance_damping=(Bounds(*given.stance_damping) if given.stance_damping
+                        else SearchBounds.stance_damping), swing_x=Bounds(*swing_x),
         swing_lift=Bounds(*(given.swing_lift or [0.0, 1.5])))
 
 

@@ -60,6 +60,8 @@ class GaitStart(_Section):
     z_base: float | None = Field(None, gt=0.0)
     duty: float | None = Field(None, gt=0.0, lt=1.0)
     axial_support: float | None = Field(None, ge=-2.0, le=2.0)
+    stance_stiffness: float | None = Field(None, gt=0.0, le=10.0)
+    stance_damping: float | None = Field(None, gt=0.0, le=10.0)
 
 
 class BoundsSection(_Section):
@@ -70,6 +72,8 @@ class BoundsSection(_Section):
     duty: Range | None = None
     penetration: Range | None = None
     axial_support: Range | None = None
+    stance_stiffness: Range | None = None
+    stance_damping: Range | None = None
     swing_x: Range | None = None
     swing_lift: Range | None = None
 

@@ -42,6 +42,9 @@ class GaitParams(NamedTuple):
       axial_support: lean of the stance legs' weight feed-forward force: 0 pushes
         straight down, 1 along the hip-foot line (no hip torque); its vertical part
         is the leg's weight share either way (see ``Simulator.weight_feedforward``).
+      stance_stiffness: multiplier of the robot's PD ``Kp`` on planned-stance legs
+        (1 = the robot's gains; swing legs always keep them).
+      stance_damping: multiplier of the robot's PD ``Kd`` on planned-stance legs.
     """
 
     step_time: jax.Array
@@ -53,11 +56,13 @@ class GaitParams(NamedTuple):
     swing_controls: jax.Array
     penetration: jax.Array
     axial_support: jax.Array
+    stance_stiffness: jax.Array
+    stance_damping: jax.Array
 
     @classmethod
     def create(cls, step_time=1.0, step_length=0.06, step_height=0.05, z_base=0.45,
                duty=0.5, offsets=(0.0, 0.5, 0.5, 0.0), swing_controls=None,
-               penetration=0.0, axial_support=0.0,
+               penetration=0.0, axial_support=0.0, stance_stiffness=1.0, stance_damping=1.0,
                num_control_points=swing.DEFAULT_NUM_CONTROL_POINTS, dtype=None) -> "GaitParams":
         """Build parameters from Python numbers (defaults: the tutorial's trot).
 
@@ -79,7 +84,8 @@ class GaitParams(NamedTuple):
         as_array = lambda v: jnp.asarray(v, dtype=dtype)  # noqa: E731
         return cls(as_array(step_time), as_array(step_length), as_array(step_height),
                    as_array(z_base), as_array(duty), as_array(offsets),
-                   as_array(swing_controls), as_array(penetration), as_array(axial_support))
+                   as_array(swing_controls), as_array(penetration), as_array(axial_support),
+                   as_array(stance_stiffness), as_array(stance_damping))
 
     @classmethod
     def from_gait(cls, name: str, **overrides) -> "GaitParams":

@@ -24,9 +24,10 @@ from quad_jax import kinematics
 from quad_jax.planner import GaitParams, LegGeometry
 
 SCALAR_FIELDS = ("step_time", "step_length", "step_height", "z_base", "duty", "penetration",
-                 "axial_support")
+                 "axial_support", "stance_stiffness", "stance_damping")
 ALWAYS_OPTIMISED = ("step_length", "step_height", "swing_controls")
-OPTIONAL_FIELDS = ("step_time", "duty", "z_base", "penetration", "axial_support", "offsets")
+OPTIONAL_FIELDS = ("step_time", "duty", "z_base", "penetration", "axial_support",
+                   "stance_stiffness", "stance_damping", "offsets")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,6 +54,9 @@ class SearchBounds:
     # Lean of the weight feed-forward (0 straight down, 1 along the leg); the start
     # gait's 0 lies inside, so its sigmoid is not saturated.
     axial_support: Bounds = Bounds(-0.5, 1.5)
+    # Multipliers of the robot's PD gains on stance legs (a softer or stiffer leg).
+    stance_stiffness: Bounds = Bounds(0.5, 1.5)
+    stance_damping: Bounds = Bounds(0.5, 2.0)
     swing_x: Bounds = Bounds(-0.7, 0.7)  # interior control points, step lengths
     swing_lift: Bounds = Bounds(0.0, 1.5)  # interior control points, step heights
 
@@ -71,7 +75,8 @@ class SearchSpace:
       bounds: field bounds.
       optimise: optional fields to optimise in addition to step length, step
         height and the swing control points (any of ``step_time``, ``duty``,
-        ``z_base``, ``penetration``, ``axial_support``, ``offsets``).
+        ``z_base``, ``penetration``, ``axial_support``, ``stance_stiffness``,
+        ``stance_damping``, ``offsets``).
 
     Raises:
       ValueError: unknown field names, empty/inverted bounds, or bounds whose

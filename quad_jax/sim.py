@@ -111,6 +111,22 @@ class SimConfig:
                 f"SimConfig.truncation_window must be >= 1 or None, got {self.truncation_window}")
 
 
+class JointCommands(NamedTuple):
+    """One control step's commands, per joint ``(J,)`` (spec order).
+
+    Attributes:
+      q, qd: desired joint angles (rad) and velocities (rad/s).
+      tau_ff: feed-forward torque, N m.
+      kp, kd: PD gains of this step.
+    """
+
+    q: jax.Array
+    qd: jax.Array
+    tau_ff: jax.Array
+    kp: jax.Array
+    kd: jax.Array
+
+
 class Push(NamedTuple):
     """A constant external force on the base during ``[start, start + duration)``."""
 
@@ -149,6 +165,18 @@ def quat_to_rpy(quat):
     pitch = jnp.arctan2(sin_p, kinematics.safe_sqrt(1.0 - sin_p * sin_p))
     yaw = jnp.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return jnp.stack([roll, pitch, yaw])
+
+
+def _scheduled_gain(gain, stance_scale, stance):
+    """``gain`` times ``stance_scale`` where ``stance`` is 1, unchanged where it is 0.
+
+    A scale that is a known 1 (not optimised, not traced) returns ``gain`` itself,
+    a compile-time constant that XLA folds into the PD law exactly as it did before
+    gains could be scheduled (same values, same float rounding of the gradients).
+    """
+    if not isinstance(stance_scale, jax.core.Tracer) and np.all(np.asarray(stance_scale) == 1.0):
+        return gain
+    return gain * (1.0 + stance * (stance_scale - 1.0))
 
 
 def _zero_tied_to(dtype, *trees):
@@ -265,28 +293,47 @@ class Simulator:
         return params.z_base + self._base_height_offset
 
     # --------------------------------------------------------------- control
-    def joint_commands(self, params: GaitParams, t):
-        """Desired joint angles, velocities and feed-forward torques ``(J,)`` at time ``t``.
+    def stance_weights(self, params: GaitParams, t):
+        """Per-leg planned-stance weights ``(4,)`` at time ``t`` (1 stance, 0 swing).
 
-        The targets blend from the settled stance into the gait over ``ramp_time``.
+        During the start-up ramp they blend towards 1: all four feet carry the body.
+        """
+        stance = gaits.in_stance(gaits.leg_phases(t, params.step_time, params.offsets),
+                                 params.duty).astype(params.step_time.dtype)
+        alpha = self._ramp(t)[0]
+        return alpha * stance + (1.0 - alpha)
+
+    def _ramp(self, t):
+        """The start-up blend ``alpha(t)`` in [0, 1] and its time derivative."""
+        if self.config.ramp_time > 0:
+            alpha = jnp.clip(t / self.config.ramp_time, 0.0, 1.0)
+            dalpha = jnp.where(t < self.config.ramp_time, 1.0 / self.config.ramp_time, 0.0)
+            return alpha, dalpha
+        return jnp.ones_like(t), jnp.zeros_like(t)
+
+    def joint_commands(self, params: GaitParams, t) -> JointCommands:
+        """The controller's commands at time ``t``: targets, feed-forward and PD gains.
+
+        The targets blend from the settled stance into the gait over ``ramp_time``;
+        planned-stance legs get the gait's ``stance_stiffness`` / ``stance_damping``
+        times the robot's gains, swing legs the robot's gains.
         """
         q_gait, qd_gait = jax.jvp(
             lambda tt: joint_targets(params, tt, self.geometry, self.config.swing_type).reshape(-1),
             (t,), (jnp.ones_like(t),))
-        if self.config.ramp_time > 0:
-            alpha = jnp.clip(t / self.config.ramp_time, 0.0, 1.0)
-            dalpha = jnp.where(t < self.config.ramp_time, 1.0 / self.config.ramp_time, 0.0)
-        else:
-            alpha, dalpha = jnp.ones_like(t), jnp.zeros_like(t)
+        alpha, dalpha = self._ramp(t)
         q_start = jnp.asarray(self._q_settled, q_gait.dtype)
         q_des = q_start + alpha * (q_gait - q_start)
         qd_des = alpha * qd_gait + dalpha * (q_gait - q_start)
-        if not self.config.gravity_feedforward:
-            return q_des, qd_des, jnp.zeros_like(q_des)
-        stance = gaits.in_stance(gaits.leg_phases(t, params.step_time, params.offsets),
-                                 params.duty).astype(q_des.dtype)
-        stance = alpha * stance + (1.0 - alpha)  # all four feet carry the body at start-up
-        return q_des, qd_des, self.weight_feedforward(q_des, stance, params.axial_support)
+        stance = self.stance_weights(params, t)
+        per_joint = jnp.repeat(stance, self.num_joints // gaits.NUM_LEGS)
+        kp = _scheduled_gain(self._kp, params.stance_stiffness, per_joint)
+        kd = _scheduled_gain(self._kd, params.stance_damping, per_joint)
+        if self.config.gravity_feedforward:
+            tau_ff = self.weight_feedforward(q_des, stance, params.axial_support)
+        else:
+            tau_ff = jnp.zeros_like(q_des)
+        return JointCommands(q_des, qd_des, tau_ff, kp, kd)
 
     def weight_feedforward(self, q, stance, axial=0.0):
         """Joint torques ``(J,)`` with which the ``stance`` legs carry the body's weight.
@@ -330,10 +377,10 @@ class Simulator:
         lean = (axial * x / jnp.maximum(z, 1e-3))[:, None]
         return (share[:, None] * (grad_z + lean * grad_x)).reshape(-1)
 
-    def pd_torques(self, q_des, qd_des, q, qd, tau_ff=0.0):
+    def pd_torques(self, cmd: JointCommands, q, qd):
         """``Kp angle_diff(q_des, q) + Kd (qd_des - qd) + tau_ff``, raw and limited."""
-        tau_raw = (self._kp * kinematics.angle_diff(q_des, q) + self._kd * (qd_des - qd)
-                   + tau_ff)
+        tau_raw = (cmd.kp * kinematics.angle_diff(cmd.q, q) + cmd.kd * (cmd.qd - qd)
+                   + cmd.tau_ff)
         return tau_raw, jnp.clip(tau_raw, -self._limits, self._limits)
 
     # --------------------------------------------------------------- rollout
@@ -392,8 +439,8 @@ class Simulator:
             data, fallen, prev_base = carry
             t = i.astype(dtype) * self.control_dt
             q, qd = data.qpos[self._qadr], data.qvel[self._vadr]
-            q_des, qd_des, tau_ff = self.joint_commands(params, t)
-            tau_raw, tau = self.pd_torques(q_des, qd_des, q, qd, tau_ff)
+            cmd = self.joint_commands(params, t)
+            tau_raw, tau = self.pd_torques(cmd, q, qd)
             data = data.replace(ctrl=data.ctrl.at[self._act].set(tau.astype(data.ctrl.dtype)))
             if cfg.control_decimation == 1:  # no inner loop to trace, batch and compile
                 data, _ = physics_step(data, t)
@@ -408,7 +455,7 @@ class Simulator:
                 upright < jnp.cos(cfg.fall_tilt))
             log = RolloutLog(
                 t=t + self.control_dt, base_pos=base, base_rpy=rpy,
-                base_vel=(base - prev_base) / self.control_dt, q=q, qd=qd, q_des=q_des,
+                base_vel=(base - prev_base) / self.control_dt, q=q, qd=qd, q_des=cmd.q,
                 tau=tau, tau_raw=tau_raw, feet_pos=feet,
                 contacts=feet[:, 2] - self._foot_radius < cfg.contact_threshold,
                 qpos=data.qpos, valid=~fallen)

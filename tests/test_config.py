@@ -99,7 +99,8 @@ def test_write_then_load_round_trip_bezier(tmp_path):
     controls = np.asarray(P.GaitParams.create().swing_controls) + rng.normal(0, 0.05, (8, 2))
     params = P.GaitParams.create(step_time=0.55, step_length=0.09, step_height=0.07,
                                  z_base=0.41, duty=0.62, offsets=(0.0, 0.5, 0.25, 0.75),
-                                 swing_controls=controls, penetration=-0.004, axial_support=0.7)
+                                 swing_controls=controls, penetration=-0.004, axial_support=0.7,
+                                 stance_stiffness=0.8, stance_damping=1.4)
     leg = C.LegConfig(l1=0.26, l2=0.24)
     path = C.write_gait_file(tmp_path / "sub" / "opt.yaml", params, swing="bezier", leg=leg)
     assert path.is_file()
@@ -114,6 +115,8 @@ def test_penetration_and_axial_support_are_checked(tmp_path):
     _assert_error(path, r"gait\.penetration = 0\.2 m", r"z_base \+ penetration in")
     path = _write(tmp_path, _edit(axial_support="3.0"))
     _assert_error(path, r"gait\.axial_support", r"less than or equal to 2", r"3\.0")
+    path = _write(tmp_path, _edit(stance_stiffness="-0.5"))
+    _assert_error(path, r"gait\.stance_stiffness", r"greater than 0", r"-0\.5")
 
 
 def test_round_trip_wraps_negative_offsets(tmp_path):

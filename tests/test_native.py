@@ -56,9 +56,9 @@ def test_native_is_deterministic_and_does_not_touch_the_start_state(planar_sim, 
 
 def test_native_uses_the_simulator_commands(planar_sim, planar_native):
     log, _ = planar_native
-    q_des, qd_des, tau_ff = native.joint_command_table(planar_sim, planar_sim.default_gait())
-    np.testing.assert_allclose(log.q_des, q_des)
-    assert qd_des.shape == q_des.shape == tau_ff.shape
+    cmd = native.joint_command_table(planar_sim, planar_sim.default_gait())
+    np.testing.assert_allclose(log.q_des, cmd.q)
+    assert cmd.qd.shape == cmd.q.shape == cmd.tau_ff.shape == cmd.kp.shape == cmd.kd.shape
     # Torques are the PD law, clipped to the limits.
     limits = np.asarray(planar_sim.robot.spec.torque_limits)
     assert np.all(np.abs(log.tau) <= limits + 1e-9)
@@ -122,6 +122,22 @@ def test_planar_mjx_and_native_agree(planar_sim):
     assert result["pitch_max"] < 0.01 and result["joint_max"] < 0.02
     assert result["velocity_diff"] < 5e-3
     assert not result["mjx_fell"] and not result["native_fell"]
+
+
+@pytest.mark.slow
+def test_native_follows_the_stance_gains(planar_sim, planar_native):
+    params = planar_sim.default_gait()._replace(stance_stiffness=np.float32(0.6),
+                                                stance_damping=np.float32(1.5))
+    log, _ = native.native_rollout(planar_sim, params)
+    cmd = native.joint_command_table(planar_sim, params)
+    expected = (cmd.kp * native._angle_diff(cmd.q, log.q) + cmd.kd * (cmd.qd - log.qd)
+                + cmd.tau_ff)
+    np.testing.assert_allclose(log.tau_raw, expected, rtol=1e-9, atol=1e-9)
+    assert not np.allclose(log.tau_raw, planar_native[0].tau_raw)
+    # the MJX rollout (the same compiled function: gains are traced values) agrees
+    result = native.compare_mjx_native(planar_sim, params, seconds=SECONDS)
+    assert result["within_tolerance"], result
+    assert result["base_pos_max"] < 1e-3
 
 
 @pytest.mark.slow

@@ -261,6 +261,30 @@ def test_axial_support_is_an_optional_bounded_field():
     assert GaitOptimizer(cfg).space.bounds.axial_support.high == 1.0
 
 
+def test_stance_gains_are_optional_bounded_fields():
+    from quad_jax.planner import GaitParams, LegGeometry
+    from quad_jax.search_space import Bounds, SearchSpace
+
+    base = GaitParams.create(z_base=0.45)
+    assert "stance_stiffness" not in SearchSpace(base, LegGeometry()).fields
+    space = SearchSpace(base, LegGeometry(), optimise=("stance_stiffness", "stance_damping"))
+    theta = space.initial_population(jax.random.PRNGKey(0), 64, spread=5.0)
+    params = jax.vmap(space.to_params)(theta)
+    stiff, damp = np.asarray(params.stance_stiffness), np.asarray(params.stance_damping)
+    assert stiff.min() >= 0.5 - 1e-6 and stiff.max() <= 1.5 + 1e-6 and stiff.std() > 0.2
+    assert damp.min() >= 0.5 - 1e-6 and damp.max() <= 2.0 + 1e-6 and damp.std() > 0.2
+    # candidate 0 is the start gait: the robot's own gains
+    assert float(stiff[0]) == pytest.approx(1.0) and float(damp[0]) == pytest.approx(1.0)
+    cfg = load_optimize_config(None, ["search_space.optimise=[stance_stiffness]",
+                                      "search_space.bounds.stance_stiffness=[0.7, 1.2]",
+                                      "initial_gait.stance_stiffness=0.9"])
+    opt = GaitOptimizer(cfg)
+    assert opt.space.bounds.stance_stiffness == Bounds(0.7, 1.2)
+    assert float(opt.space.base.stance_stiffness) == pytest.approx(0.9)
+    with pytest.raises(ConfigError, match=r"search_space\.bounds\.stance_damping"):
+        load_optimize_config(None, ["search_space.bounds.stance_damping=[2.0, 1.0]"])
+
+
 def test_selection_restarts_the_worst_candidates_from_the_best():
     theta = {"a": jnp.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]),
              "b": jnp.array([10.0, 11.0, 12.0, 13.0])}

@@ -128,6 +128,25 @@ def test_distance_gradient_matches_finite_differences():
         np.testing.assert_allclose(float(g), float(fd), rtol=0.05, atol=1e-5)
 
 
+def test_stance_gain_gradient_matches_finite_differences():
+    """d distance / d (stance stiffness, damping): the gains are optimisable fields."""
+    sim = Simulator(load_robot("planar"), SimConfig(duration=0.2))
+    base = sim.default_gait(step_time=0.5, step_length=0.12)
+
+    def distance(scales):
+        p = base._replace(stance_stiffness=scales[0], stance_damping=scales[1])
+        return sim.rollout(p)[1]["distance"]
+
+    x0 = jnp.array([0.8, 1.3], jnp.float32)
+    g = np.asarray(jax.jit(jax.grad(distance))(x0))
+    assert np.all(np.isfinite(g)) and np.all(g != 0.0)
+    f = jax.jit(distance)
+    for i in range(2):
+        e = jnp.zeros(2).at[i].set(1e-3)
+        fd = (f(x0 + e) - f(x0 - e)) / 2e-3
+        np.testing.assert_allclose(g[i], float(fd), rtol=0.05, atol=1e-5)
+
+
 def test_gradient_in_float64():
     with jax.enable_x64(True):
         sim = Simulator(load_robot("planar"), SimConfig(duration=0.1, ramp_time=0.05))
@@ -214,6 +233,34 @@ def test_bad_sim_config_is_a_clear_error():
         SimConfig(remat="always")
     with pytest.raises(ValueError, match="warmup"):
         SimConfig(duration=1.0, warmup=2.0)
+
+
+@pytest.mark.parametrize("name", ["planar", "go1"])
+def test_stance_gains_scale_the_pd_of_stance_legs_only(name):
+    from quad_jax import gaits
+
+    sim = Simulator(load_robot(name), SimConfig(duration=0.1))
+    params = sim.default_gait(step_time=0.5)
+    t = jnp.float32(0.6)  # past the start-up ramp: FR/RL in stance, FL/RR swinging
+    stance = np.asarray(gaits.in_stance(gaits.leg_phases(t, params.step_time, params.offsets),
+                                        params.duty))
+    assert stance.tolist() == [True, False, False, True]
+    per_joint = np.repeat(stance, sim.num_joints // 4)
+    kp, kd = np.asarray(sim._kp), np.asarray(sim._kd)
+    cmd = sim.joint_commands(params, t)
+    np.testing.assert_array_equal(cmd.kp, kp)
+    np.testing.assert_array_equal(cmd.kd, kd)
+    soft = params._replace(stance_stiffness=jnp.float32(0.5), stance_damping=jnp.float32(2.0))
+    for c in (sim.joint_commands(soft, t), jax.jit(sim.joint_commands)(soft, t)):
+        np.testing.assert_allclose(c.kp, np.where(per_joint, 0.5 * kp, kp), rtol=1e-6)
+        np.testing.assert_allclose(c.kd, np.where(per_joint, 2.0 * kd, kd), rtol=1e-6)
+    # the known-1 shortcut (constant gains) and the traced path give the same gains
+    traced = jax.jit(sim.joint_commands)(params, t)
+    np.testing.assert_array_equal(traced.kp, kp)
+    np.testing.assert_array_equal(traced.kd, kd)
+    # during the start-up ramp every leg carries the body: all get the stance gains
+    early = sim.joint_commands(soft, jnp.float32(0.0))
+    np.testing.assert_allclose(early.kp, 0.5 * kp, rtol=1e-6)
 
 
 @pytest.mark.parametrize("axial", [0.0, 1.0, 0.4])
