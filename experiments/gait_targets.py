@@ -112,10 +112,25 @@ def seed_summary(seed: int, run: dict, grid_cot: float) -> dict:
             "history": run["history"]}
 
 
-def main(argv=None) -> int:
+def experiment_config(args):
+    """The run's config and the overrides every run shares (``--set``, ``--robot``).
+
+    ``--robot`` and ``--speed`` override the config only when given, so
+    ``--config configs/optimize_trot_go1.yaml`` alone runs go1 at its 0.8 m/s.
+    """
+    from quad_jax.optimize_config import load_optimize_config
+
+    base = list(args.set) + ([f"robot={args.robot}"] if args.robot else [])
+    speed = [f"objective.target_speed={args.speed}"] if args.speed is not None else []
+    return load_optimize_config(args.config, base + speed), base
+
+
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", default="planar")
-    parser.add_argument("--speed", type=float, default=1.0)
+    parser.add_argument("--robot", default=None,
+                        help="robot (default: the config's, planar without --config)")
+    parser.add_argument("--speed", type=float, default=None,
+                        help="commanded speed, m/s (default: the config's target_speed)")
     parser.add_argument("--top-speeds", default="", help="comma-separated higher speeds to try")
     parser.add_argument("--config", default=None)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
@@ -128,7 +143,11 @@ def main(argv=None) -> int:
                              "the targets are judged on the median over them")
     parser.add_argument("--out", default="results/targets")
     parser.add_argument("--quick", action="store_true", help="tiny smoke run")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
     if args.quick:
         args.set = list(args.set) + [
             "sim.duration=0.4", "sim.warmup=0.1", "population.size=2",
@@ -144,9 +163,9 @@ def main(argv=None) -> int:
     enable_compilation_cache()
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    base = list(args.set) + [f"robot={args.robot}"]
-    cfg = load_optimize_config(args.config, base + [f"objective.target_speed={args.speed}"])
-    result = {"robot": args.robot, "commanded_speed": args.speed, "config": cfg.model_dump()}
+    cfg, base = experiment_config(args)
+    robot, commanded = cfg.robot, cfg.objective.target_speed
+    result = {"robot": robot, "commanded_speed": commanded, "config": cfg.model_dump()}
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()] or [cfg.seed]
     cfg = cfg.model_copy(update={"seed": seeds[0]})
     result["comparison"] = optimise_and_verify(cfg, grid=True, grid_models=args.grid_models)
@@ -182,7 +201,7 @@ def main(argv=None) -> int:
         result["top_speed_without_falls"] = max(ok) if ok else None
     (out_dir / "targets.json").write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
 
-    print(f"\n{args.robot} at {args.speed} m/s, {cfg.evaluation.num_rollouts} unseen rollouts:")
+    print(f"\n{robot} at {commanded} m/s, {cfg.evaluation.num_rollouts} unseen rollouts:")
     print(f"{'method':>10} | {'rollouts':>8} | {'v (m/s)':>8} | {'speed err':>9} | {'falls':>5} | "
           f"{'CoT':>6}")
     for name in ("optimiser", "grid"):

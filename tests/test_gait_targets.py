@@ -1,8 +1,23 @@
 """experiments/gait_targets.py --quick: optimiser vs grid, verification and energy breakdown."""
 
 import json
+from pathlib import Path
 
 import pytest
+
+
+def test_robot_and_speed_come_from_the_config_unless_given(load_experiment):
+    module = load_experiment("gait_targets")
+    config = str(Path(__file__).resolve().parents[1] / "configs" / "optimize_trot_go1.yaml")
+    parse = module.build_parser().parse_args
+    cfg, base = module.experiment_config(parse(["--config", config]))
+    assert (cfg.robot, cfg.objective.target_speed, base) == ("go1", 0.8, [])
+    cfg, base = module.experiment_config(parse(["--config", config, "--robot", "planar",
+                                                "--speed", "1.2", "--set", "seed=3"]))
+    assert (cfg.robot, cfg.objective.target_speed, cfg.seed) == ("planar", 1.2, 3)
+    assert base == ["seed=3", "robot=planar"]
+    cfg, _ = module.experiment_config(parse([]))  # the built-in default
+    assert (cfg.robot, cfg.objective.target_speed) == ("planar", 1.0)
 
 
 @pytest.mark.slow
