@@ -206,16 +206,18 @@ def default_bounds(sim: Simulator, cfg: OptimizeConfig) -> SearchBounds:
     # Deeper mid-stance (the foot pressed along a constant-length arc), within reach.
     penetration = given.penetration or [round(-0.02 * z_nom, 4),
                                         round(min(0.07 * z_nom, 0.99 * (r_max - z[1])), 4)]
+
+    def given_or_default(name):  # fields whose defaults do not scale with the robot
+        value = getattr(given, name)
+        return Bounds(*value) if value else getattr(SearchBounds, name)
+
     return SearchBounds(
         step_time=Bounds(*(given.step_time or [0.25, 0.8])),
         step_length=Bounds(*length), step_height=Bounds(*height), z_base=Bounds(*z),
         duty=Bounds(*duty), penetration=Bounds(*penetration),
-        axial_support=(Bounds(*given.axial_support) if given.axial_support
-                       else SearchBounds.axial_support),
-        stance_stiffness=(Bounds(*given.stance_stiffness) if given.stance_stiffness
-                          else SearchBounds.stance_stiffness),
-        stance_damping=(Bounds(*given.stance_damping) if given.stance_damping
-                        else SearchBounds.stance_damping), swing_x=Bounds(*swing_x),
+        axial_support=given_or_default("axial_support"),
+        stance_stiffness=given_or_default("stance_stiffness"),
+        stance_damping=given_or_default("stance_damping"), swing_x=Bounds(*swing_x),
         swing_lift=Bounds(*(given.swing_lift or [0.0, 1.5])))
 
 
