@@ -1,8 +1,9 @@
 # The `go1` robot's trot optimised for a commanded 0.8 m/s:
 #   quad-jax optimize --config configs/optimize_trot_go1.yaml --out runs/trot_go1
 # As the default job (configs/optimize_trot.yaml) except: the CoT weighted 1 and falls 20
-# (go1 falls under pushes where the planar robot does not), and the final gait chosen on
-# 16 held-out models from the final population plus an archive of the 8 best iterations'
+# (go1 falls under pushes where the planar robot does not), training pushes of 40-80 N
+# (harder than the verification's 20-60 N: no fall on six seeds), and the final gait chosen
+# on 16 held-out models from the final population plus an archive of the 8 best iterations'
 # best candidates (README, "Optimiser vs grid search"). Override any key with --set key=value.
 robot: go1
 seed: 0
@@ -40,8 +41,9 @@ randomization:           # expected cost over this many randomised models per it
   mass_scale: [0.95, 1.05]
   payload: [0.0, 1.0]
   motor_strength: [0.95, 1.05]
-  # one random base push per training rollout, as in the verification (null: none)
-  push: {force: [20.0, 60.0], start: [1.0, 2.0], duration: [0.1, 0.2]}
+  # one random base push per training rollout, harder than the verification's 20-60 N
+  # (null: none)
+  push: {force: [40.0, 80.0], start: [1.0, 2.0], duration: [0.1, 0.2]}
 
 estimator:
   name: first_order      # first_order | zeroth_order | hybrid

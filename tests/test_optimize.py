@@ -424,6 +424,10 @@ def test_the_go1_config_differs_from_the_default_only_where_it_says():
     assert (ev["selection_models"], ev["selection_archive"]) == (16, 8)
     assert ({k: v for k, v in ev.items() if not k.startswith("selection_")}
             == {k: v for k, v in default_ev.items() if not k.startswith("selection_")})
-    for section in ("sim", "search_space", "estimator", "optimizer", "population",
-                    "randomization"):
+    for section in ("sim", "search_space", "estimator", "optimizer", "population"):
         assert go1[section] == default[section], section
+    # training pushes harder than the verification's
+    assert go1["randomization"]["push"]["force"] == [40.0, 80.0]
+    assert ev["push"] == default_ev["push"] == default["randomization"]["push"]
+    assert ({k: v for k, v in go1["randomization"].items() if k != "push"}
+            == {k: v for k, v in default["randomization"].items() if k != "push"})
