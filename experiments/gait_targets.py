@@ -45,6 +45,7 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
     from quad_jax import baselines, xla_options
     from quad_jax.optimize import GaitOptimizer
     from quad_jax.run import select_best, selection_scores, verify_gaits
+    from quad_jax.search_space import SCALAR_FIELDS
     from quad_jax.sim import energy_breakdown
 
     t0 = time.perf_counter()
@@ -84,10 +85,7 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
         out[name]["energy_breakdown_nominal"] = {
             "cost_of_transport": float(metrics["cost_of_transport"]),
             **{k: float(x) for k, x in parts.items()}}
-    out["optimiser"]["gait"] = {k: float(getattr(best, k)) for k in
-                                ("step_time", "step_length", "step_height", "z_base", "duty",
-                                 "penetration", "axial_support", "stance_stiffness",
-                                 "stance_damping")}
+    out["optimiser"]["gait"] = {k: float(getattr(best, k)) for k in SCALAR_FIELDS}
     return out
 
 
