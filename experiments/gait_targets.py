@@ -8,7 +8,8 @@ For one robot and commanded speed this script
   3. verifies both best gaits on the same unseen randomised models with pushes
      (``evaluation.num_rollouts``, default 32), and
   4. with ``--seeds``, repeats 1 and 3 for other optimiser seeds (other initial
-     populations and training draws; the grid and the unseen models stay the same)
+     populations and training draws; the grid, seeded by the config's seed, and the
+     unseen models stay the same)
      and judges the targets on the median over seeds, and
   5. optionally optimises for higher speeds to find the top speed at which the
      gait still tracks within 5 % without a fall.
@@ -39,7 +40,13 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 
-def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
+def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None,
+                        grid_seed: int | None = None):
+    """Optimise with ``cfg`` (and run the grid search), then verify the gaits.
+
+    ``grid_seed`` seeds the grid's training draws (default ``cfg.seed``), so that runs
+    over other optimiser seeds can compare against the same grid gait.
+    """
     import jax
 
     from quad_jax import baselines, xla_options
@@ -64,12 +71,15 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None):
         ev = cfg.evaluation
         # the grid's best points get the optimiser's final selection (as many candidates)
         n_final = jax.tree.leaves(opt.candidates(state))[0].shape[0]
-        g = baselines.grid_search(opt, state.rollouts, num_models=grid_models, keep=n_final)
+        grid_seed = cfg.seed if grid_seed is None else grid_seed
+        grid_opt = opt if grid_seed == cfg.seed else GaitOptimizer(
+            cfg.model_copy(update={"seed": grid_seed}))
+        g = baselines.grid_search(grid_opt, state.rollouts, num_models=grid_models, keep=n_final)
         finalists = jax.tree.map(lambda *x: jax.numpy.stack(x), *g.final_population)
-        scores = selection_scores(opt, finalists, ev.selection_models, ev.seed + 1,
+        scores = selection_scores(grid_opt, finalists, ev.selection_models, ev.seed + 1,
                                   ev.selection_seconds)
         gaits["grid"] = g.final_population[int(scores.argmin())]
-        out["grid"] = {"rollouts": g.curve[-1][0], "wall_s": time.perf_counter() - t0,
+        out["grid"] = {"seed": grid_seed, "rollouts": g.curve[-1][0], "wall_s": time.perf_counter() - t0,
                        "final_training_objective": g.best_value,
                        "num_models": grid_models or cfg.randomization.num_models,
                        "selected_rank": int(scores.argmin()),
@@ -165,8 +175,11 @@ def main(argv=None) -> int:
     robot, commanded = cfg.robot, cfg.objective.target_speed
     result = {"robot": robot, "commanded_speed": commanded, "config": cfg.model_dump()}
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()] or [cfg.seed]
+    # the grid always uses the config's seed: every --seeds batch meets the same grid gait
+    grid_seed = cfg.seed
     cfg = cfg.model_copy(update={"seed": seeds[0]})
-    result["comparison"] = optimise_and_verify(cfg, grid=True, grid_models=args.grid_models)
+    result["comparison"] = optimise_and_verify(cfg, grid=True, grid_models=args.grid_models,
+                                               grid_seed=grid_seed)
     grid_cot = result["comparison"]["grid"]["verification"]["cost_of_transport"]
     runs = [seed_summary(seeds[0], result["comparison"]["optimiser"], grid_cot)]
     for seed in seeds[1:]:

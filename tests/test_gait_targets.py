@@ -23,7 +23,7 @@ def test_robot_and_speed_come_from_the_config_unless_given(load_experiment):
 @pytest.mark.slow
 def test_gait_targets_quick(tmp_path, load_experiment):
     module = load_experiment("gait_targets")
-    assert module.main(["--quick", "--seeds", "0,1", "--out", str(tmp_path)]) == 0
+    assert module.main(["--quick", "--seeds", "1,0", "--out", str(tmp_path)]) == 0
     record = json.loads((tmp_path / "targets.json").read_text())
     comparison = record["comparison"]
     assert comparison["grid"]["rollouts"] <= comparison["optimiser"]["rollouts"]
@@ -36,7 +36,8 @@ def test_gait_targets_quick(tmp_path, load_experiment):
     ratio = comparison["optimiser"]["verification"]["cost_of_transport"] / comparison["grid"][
         "verification"]["cost_of_transport"]
     seeds = record["seeds"]
-    assert [r["seed"] for r in seeds] == [0, 1]
+    assert [r["seed"] for r in seeds] == [1, 0]
+    assert comparison["grid"]["seed"] == 0  # the config's seed, not the first of --seeds
     assert seeds[0]["cot_ratio_vs_grid"] == pytest.approx(ratio)
     # the seeds differ in initial population and training draws, not in the unseen models
     assert seeds[0]["gait"] != seeds[1]["gait"]
