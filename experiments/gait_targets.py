@@ -79,7 +79,8 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None,
         scores = selection_scores(grid_opt, finalists, ev.selection_models, ev.seed + 1,
                                   ev.selection_seconds)
         gaits["grid"] = g.final_population[int(scores.argmin())]
-        out["grid"] = {"seed": grid_seed, "rollouts": g.curve[-1][0], "wall_s": time.perf_counter() - t0,
+        out["grid"] = {"seed": grid_seed, "rollouts": g.curve[-1][0],
+                       "wall_s": time.perf_counter() - t0,
                        "final_training_objective": g.best_value,
                        "num_models": grid_models or cfg.randomization.num_models,
                        "selected_rank": int(scores.argmin()),
