@@ -117,7 +117,8 @@ def _quat_to_rpy(quat) -> np.ndarray:
 
 
 def native_rollout(sim: Simulator, params: GaitParams, push: Push | None = None,
-                   realtime: bool = False, viewer=None, num_steps: int | None = None):
+                   realtime: bool = False, viewer=None, num_steps: int | None = None,
+                   observer=None):
     """Run the simulator's controller on native MuJoCo for one rollout.
 
     Args:
@@ -131,6 +132,8 @@ def native_rollout(sim: Simulator, params: GaitParams, push: Push | None = None,
         control step. Once the window is closed the rollout finishes without syncing
         or sleeping.
       num_steps: control steps to run (default ``sim.num_steps``).
+      observer: ``observer(i, data)`` called after control step ``i`` with the stepped
+        ``MjData`` (read it, e.g. contact forces; do not modify it).
 
     Returns:
       ``(log, metrics)``: a :class:`~quad_jax.sim.RolloutLog` of NumPy arrays (same
@@ -143,12 +146,29 @@ def native_rollout(sim: Simulator, params: GaitParams, push: Push | None = None,
     else:
         with viewer.lock():
             _copy_state(sim.settled_data, data, sim.mj_model)
-    return _run(sim, params, data, push, realtime, viewer, num_steps)
+    return _run(sim, params, data, push, realtime, viewer, num_steps, observer)
 
 
 def make_native_data(sim: Simulator) -> mujoco.MjData:
     """A fresh copy of the simulator's settled start state."""
     return copy.copy(sim.settled_data)
+
+
+def foot_normal_forces(sim: Simulator, data: mujoco.MjData) -> np.ndarray:
+    """Normal contact force on each foot ``(4,)`` in N (legs FR, FL, RR, RL).
+
+    Sums ``mujoco.mj_contactForce``'s normal component over the contacts that
+    involve a foot geom (contact forces are those of the last ``mj_step``).
+    """
+    forces = np.zeros(len(sim._feet))
+    wrench = np.zeros(6)
+    for c in range(data.ncon):
+        geoms = data.contact[c].geom
+        for leg, foot in enumerate(sim._feet):
+            if foot in geoms:
+                mujoco.mj_contactForce(sim.mj_model, data, c, wrench)
+                forces[leg] += wrench[0]
+    return forces
 
 
 def launch_viewer(sim: Simulator):
@@ -174,7 +194,7 @@ def _copy_state(src: mujoco.MjData, dst: mujoco.MjData, model: mujoco.MjModel) -
     mujoco.mj_forward(model, dst)
 
 
-def _run(sim, params, data, push, realtime, viewer, num_steps):
+def _run(sim, params, data, push, realtime, viewer, num_steps, observer=None):
     m = sim.mj_model
     cfg = sim.config
     n = sim.num_steps if num_steps is None else int(num_steps)
@@ -240,6 +260,8 @@ def _run(sim, params, data, push, realtime, viewer, num_steps):
         log["valid"][i] = not fallen
         fallen = fallen or fell_now
         prev_base = base
+        if observer is not None:
+            observer(i, data)
         if watching:
             if not viewer.is_running():
                 watching, realtime = False, False

@@ -583,6 +583,43 @@ def energy_breakdown(log: RolloutLog, metrics: dict, sim: Simulator, params: Gai
     return out
 
 
+def energy_by_phase(log: RolloutLog, metrics: dict, sim: Simulator, params: GaitParams,
+                    bins: int = 20) -> dict:
+    """The cost of transport resolved over the gait cycle: where in its phase each leg works.
+
+    Like :func:`energy_breakdown`, but each joint's work is binned by its own leg's
+    phase ``(t / step_time + offset) mod 1`` (stance on ``[0, duty)``) instead of
+    split into stance and swing, the four legs summed.
+
+    Args:
+      log, metrics: one rollout's output (:meth:`Simulator.rollout` or
+        :func:`quad_jax.native.native_rollout`).
+      sim, params: the simulator and gait that produced it.
+      bins: equal phase bins over ``[0, 1)``.
+
+    Returns:
+      Dict ``{"<role>_<positive|negative>": (bins,) CoT shares}`` (roles as in
+      :func:`energy_breakdown`) whose entries sum to ``metrics["cost_of_transport"]``.
+    """
+    dt = sim.control_dt
+    valid = log.valid.astype(log.tau.dtype) * (log.t > sim.config.warmup + 0.5 * dt)
+    scale = dt / (sim.total_mass * GRAVITY * jnp.maximum(jnp.abs(metrics["distance"]), 1e-2))
+    phases = jax.vmap(lambda t: gaits.leg_phases(t, params.step_time, params.offsets))(
+        log.t - dt)  # (T, 4): the command of a step was computed at its start
+    one_hot = jax.nn.one_hot(jnp.clip(jnp.floor(phases * bins).astype(jnp.int32), 0, bins - 1),
+                             bins, dtype=log.tau.dtype)  # (T, 4, bins)
+    per_leg = sim.num_joints // gaits.NUM_LEGS
+    roles = ("hip", "knee") if per_leg == 2 else ("abduction", "hip", "knee")
+    power = (log.tau * log.qd).reshape(log.t.shape[0], gaits.NUM_LEGS, per_leg)
+    power = power * valid[:, None, None]
+    out = {}
+    for j, role in enumerate(roles):
+        for sign, work in (("positive", jnp.maximum(power[:, :, j], 0.0)),
+                           ("negative", jnp.maximum(-power[:, :, j], 0.0))):
+            out[f"{role}_{sign}"] = jnp.einsum("tl,tlb->b", work, one_hot) * scale
+    return out
+
+
 METRIC_NAMES = (
     "mean_forward_velocity", "distance", "energy", "cost_of_transport", "base_height_error",
     "roll_rms", "pitch_rms", "foot_slip", "foot_clearance", "torque_saturation",

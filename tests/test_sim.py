@@ -12,7 +12,7 @@ from quad_jax.randomize import DomainRanges, randomize_models
 from quad_jax.robot import load_robot
 from quad_jax.search_space import SearchSpace
 from quad_jax.sim import (METRIC_NAMES, SimConfig, Simulator, energy_breakdown,
-                          stand_still_gait, step_in_place_gait)
+                          energy_by_phase, stand_still_gait, step_in_place_gait)
 
 pytestmark = pytest.mark.slow
 BATCH = 4
@@ -73,6 +73,13 @@ def test_planar_stands_trots_and_steps_in_place(planar_sim, planar_batch):
     assert sum(float(v) for v in parts.values()) == pytest.approx(
         float(m["cost_of_transport"][3]), rel=1e-4)
     assert float(parts["knee_stance_positive"]) > 0.0 and float(parts["hip_swing_positive"]) > 0.0
+    # resolved over the phase, every joint role's work adds up to the same totals
+    by_phase = energy_by_phase(one(log), one(m), sim, gaits[3], bins=10)
+    assert len(by_phase) == 4 and all(v.shape == (10,) for v in by_phase.values())
+    for role in ("hip", "knee"):
+        for sign in ("positive", "negative"):
+            assert float(jnp.sum(by_phase[f"{role}_{sign}"])) == pytest.approx(
+                float(parts[f"{role}_stance_{sign}"] + parts[f"{role}_swing_{sign}"]), rel=1e-4)
 
 
 def test_metrics_finite_for_random_valid_gaits(planar_sim, planar_batch):
