@@ -41,15 +41,19 @@ if str(ROOT) not in sys.path:
 
 
 def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None,
-                        grid_seed: int | None = None):
+                        grid_seed: int | None = None, gait_dir: Path | None = None):
     """Optimise with ``cfg`` (and run the grid search), then verify the gaits.
 
     ``grid_seed`` seeds the grid's training draws (default ``cfg.seed``), so that runs
-    over other optimiser seeds can compare against the same grid gait.
+    over other optimiser seeds can compare against the same grid gait. With ``gait_dir``
+    the gaits are written there as gait YAMLs (``optimiser_{speed}mps_seed{seed}.yaml``,
+    ``grid_{speed}mps.yaml``) that ``quad-jax simulate --gait`` and
+    ``experiments/energy_by_phase.py --gait`` accept.
     """
     import jax
 
     from quad_jax import baselines, xla_options
+    from quad_jax.config import LegConfig, write_gait_file
     from quad_jax.optimize import GaitOptimizer
     from quad_jax.run import select_best, selection_scores, verify_gaits
     from quad_jax.search_space import SCALAR_FIELDS
@@ -97,6 +101,16 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None,
             "cost_of_transport": float(metrics["cost_of_transport"]),
             **{k: float(x) for k, x in parts.items()}}
     out["optimiser"]["gait"] = {k: float(getattr(best, k)) for k in SCALAR_FIELDS}
+    if gait_dir is not None:
+        spec = opt.sim.robot.spec
+        speed = f"{cfg.objective.target_speed:g}mps"
+        files = {"optimiser": f"optimiser_{speed}_seed{cfg.seed}.yaml",
+                 "grid": f"grid_{speed}.yaml"}
+        for name, params in gaits.items():
+            path = write_gait_file(Path(gait_dir) / files[name], params,
+                                   swing=opt.sim.config.swing_type,
+                                   leg=LegConfig(l1=spec.l1, l2=spec.l2))
+            out[name]["gait_file"] = str(path)
     return out
 
 
@@ -179,12 +193,14 @@ def main(argv=None) -> int:
     # the grid always uses the config's seed: every --seeds batch meets the same grid gait
     grid_seed = cfg.seed
     cfg = cfg.model_copy(update={"seed": seeds[0]})
+    gait_dir = out_dir / "gaits"
     result["comparison"] = optimise_and_verify(cfg, grid=True, grid_models=args.grid_models,
-                                               grid_seed=grid_seed)
+                                               grid_seed=grid_seed, gait_dir=gait_dir)
     grid_cot = result["comparison"]["grid"]["verification"]["cost_of_transport"]
     runs = [seed_summary(seeds[0], result["comparison"]["optimiser"], grid_cot)]
     for seed in seeds[1:]:
-        r = optimise_and_verify(cfg.model_copy(update={"seed": seed}), grid=False)["optimiser"]
+        r = optimise_and_verify(cfg.model_copy(update={"seed": seed}), grid=False,
+                                gait_dir=gait_dir)["optimiser"]
         runs.append(seed_summary(seed, r, grid_cot))
         print(f"seed {seed}: v={runs[-1]['mean_forward_velocity']:.3f}, falls {runs[-1]['falls']}, "
               f"CoT {runs[-1]['cost_of_transport']:.3f} ({runs[-1]['cot_ratio_vs_grid']:.3f}x grid)",
@@ -201,7 +217,7 @@ def main(argv=None) -> int:
     for speed in [float(s) for s in args.top_speeds.split(",") if s.strip()]:
         cfg_s = load_optimize_config(args.config, base + list(args.top_set)
                                      + [f"objective.target_speed={speed}"])
-        r = optimise_and_verify(cfg_s, grid=False)["optimiser"]
+        r = optimise_and_verify(cfg_s, grid=False, gait_dir=gait_dir)["optimiser"]
         v = r["verification"]
         top.append({"commanded_speed": speed, "mean_forward_velocity": v["mean_forward_velocity"],
                     "falls": v["falls"], "tracks_within_5_percent": v["tracks_within_5_percent"],

@@ -5,6 +5,8 @@ from pathlib import Path
 
 import pytest
 
+from quad_jax import simulate
+
 
 def test_robot_and_speed_come_from_the_config_unless_given(load_experiment):
     module = load_experiment("gait_targets")
@@ -38,6 +40,11 @@ def test_gait_targets_quick(tmp_path, load_experiment):
     seeds = record["seeds"]
     assert [r["seed"] for r in seeds] == [1, 0]
     assert comparison["grid"]["seed"] == 0  # the config's seed, not the first of --seeds
+    # every verified gait is written as a gait YAML that simulate accepts
+    files = sorted(p.name for p in (tmp_path / "gaits").iterdir())
+    assert files == ["grid_1mps.yaml", "optimiser_1mps_seed0.yaml", "optimiser_1mps_seed1.yaml"]
+    setup = simulate.prepare("planar", comparison["grid"]["gait_file"], seconds=0.5)
+    assert float(setup.params.step_time) == pytest.approx(comparison["grid"]["gait"]["step_time"])
     assert seeds[0]["cot_ratio_vs_grid"] == pytest.approx(ratio)
     # the seeds differ in initial population and training draws, not in the unseen models
     assert seeds[0]["gait"] != seeds[1]["gait"]
