@@ -65,7 +65,7 @@ population:
   # restarts from jittered copies of the best (null: never)
   select_every: 2
   select_fraction: 0.25
-  select_jitter: 0.1
+  select_jitter: 0.2      # 0.1: median CoT 0.72x the grid's over 18 seeds, 0.2: 0.69x (README)
   islands: 1             # selection only within this many equal blocks (must divide size)
 
 evaluation:              # verification of the best gait on unseen seeds

@@ -69,7 +69,7 @@ population:
   # restarts from jittered copies of the best (null: never)
   select_every: 2
   select_fraction: 0.25
-  select_jitter: 0.1
+  select_jitter: 0.1      # 0.2 (the planar default) gave a fall on one of 12 seeds (README)
   islands: 1             # selection only within this many equal blocks (must divide size)
 
 evaluation:              # verification of the best gait on unseen seeds

@@ -184,7 +184,7 @@ class PopulationSection(_Section):
     # At least one candidate is replaced when size >= 2; a single candidate is never replaced.
     select_every: int | None = Field(2, ge=1)
     select_fraction: float = Field(0.25, gt=0.0, lt=1.0)
-    select_jitter: float = Field(0.1, ge=0.0)
+    select_jitter: float = Field(0.2, ge=0.0)
     # Selection within `islands` equal blocks of consecutive candidates only (1: the whole
     # population), so that one lineage cannot take every candidate; must divide `size`.
     islands: int = Field(1, ge=1)

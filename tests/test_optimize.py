@@ -424,8 +424,12 @@ def test_the_go1_config_differs_from_the_default_only_where_it_says():
     assert (ev["selection_models"], ev["selection_archive"]) == (16, 8)
     assert ({k: v for k, v in ev.items() if not k.startswith("selection_")}
             == {k: v for k, v in default_ev.items() if not k.startswith("selection_")})
-    for section in ("sim", "search_space", "estimator", "optimizer", "population"):
+    for section in ("sim", "search_space", "estimator", "optimizer"):
         assert go1[section] == default[section], section
+    # restarted copies of the best jittered less than on planar (0.2 gave a fall on go1)
+    assert (go1["population"]["select_jitter"], default["population"]["select_jitter"]) == (0.1, 0.2)
+    assert ({k: v for k, v in go1["population"].items() if k != "select_jitter"}
+            == {k: v for k, v in default["population"].items() if k != "select_jitter"})
     # training pushes harder than the verification's
     assert go1["randomization"]["push"]["force"] == [40.0, 80.0]
     assert ev["push"] == default_ev["push"] == default["randomization"]["push"]
