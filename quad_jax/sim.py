@@ -565,21 +565,14 @@ def energy_breakdown(log: RolloutLog, metrics: dict, sim: Simulator, params: Gai
       Dict ``{"<role>_<stance|swing>_<positive|negative>": CoT share}`` whose values
       sum to ``metrics["cost_of_transport"]``.
     """
-    dt = sim.control_dt
-    valid = log.valid.astype(log.tau.dtype) * (log.t > sim.config.warmup + 0.5 * dt)
-    scale = dt / (sim.total_mass * GRAVITY * jnp.maximum(jnp.abs(metrics["distance"]), 1e-2))
-    t_start = log.t - dt  # the command of a step was computed at its start
-    stance = jax.vmap(lambda t: gaits.in_stance(
-        gaits.leg_phases(t, params.step_time, params.offsets), params.duty))(t_start)
-    per_leg = sim.num_joints // gaits.NUM_LEGS
-    roles = ("hip", "knee") if per_leg == 2 else ("abduction", "hip", "knee")
-    power = (log.tau * log.qd).reshape(log.t.shape[0], gaits.NUM_LEGS, per_leg)
+    power, roles, phases = _cot_power(log, metrics, sim, params)
+    stance = gaits.in_stance(phases, params.duty)
     out = {}
     for j, role in enumerate(roles):
         for phase, mask in (("stance", stance), ("swing", ~stance)):
-            p = power[:, :, j] * mask * valid[:, None]
-            out[f"{role}_{phase}_positive"] = jnp.sum(jnp.maximum(p, 0.0)) * scale
-            out[f"{role}_{phase}_negative"] = jnp.sum(jnp.maximum(-p, 0.0)) * scale
+            p = power[:, :, j] * mask
+            out[f"{role}_{phase}_positive"] = jnp.sum(jnp.maximum(p, 0.0))
+            out[f"{role}_{phase}_negative"] = jnp.sum(jnp.maximum(-p, 0.0))
     return out
 
 
@@ -601,23 +594,34 @@ def energy_by_phase(log: RolloutLog, metrics: dict, sim: Simulator, params: Gait
       Dict ``{"<role>_<positive|negative>": (bins,) CoT shares}`` (roles as in
       :func:`energy_breakdown`) whose entries sum to ``metrics["cost_of_transport"]``.
     """
-    dt = sim.control_dt
-    valid = log.valid.astype(log.tau.dtype) * (log.t > sim.config.warmup + 0.5 * dt)
-    scale = dt / (sim.total_mass * GRAVITY * jnp.maximum(jnp.abs(metrics["distance"]), 1e-2))
-    phases = jax.vmap(lambda t: gaits.leg_phases(t, params.step_time, params.offsets))(
-        log.t - dt)  # (T, 4): the command of a step was computed at its start
+    power, roles, phases = _cot_power(log, metrics, sim, params)
     one_hot = jax.nn.one_hot(jnp.clip(jnp.floor(phases * bins).astype(jnp.int32), 0, bins - 1),
-                             bins, dtype=log.tau.dtype)  # (T, 4, bins)
-    per_leg = sim.num_joints // gaits.NUM_LEGS
-    roles = ("hip", "knee") if per_leg == 2 else ("abduction", "hip", "knee")
-    power = (log.tau * log.qd).reshape(log.t.shape[0], gaits.NUM_LEGS, per_leg)
-    power = power * valid[:, None, None]
+                             bins, dtype=power.dtype)  # (T, 4, bins)
     out = {}
     for j, role in enumerate(roles):
         for sign, work in (("positive", jnp.maximum(power[:, :, j], 0.0)),
                            ("negative", jnp.maximum(-power[:, :, j], 0.0))):
-            out[f"{role}_{sign}"] = jnp.einsum("tl,tlb->b", work, one_hot) * scale
+            out[f"{role}_{sign}"] = jnp.einsum("tl,tlb->b", work, one_hot)
     return out
+
+
+def _cot_power(log: RolloutLog, metrics: dict, sim: Simulator, params: GaitParams):
+    """Joint power as CoT shares per step, with the joints' roles and the legs' phases.
+
+    Returns:
+      ``(power, roles, phases)``: ``tau qdot dt / (m g d)`` of shape ``(T, 4, joints per
+      leg)``, zero outside the ``cost_of_transport`` metric's window (warm-up, after a
+      fall); the role names of a leg's joints; each leg's phase ``(T, 4)`` at the start
+      of the step (when its command was computed).
+    """
+    dt = sim.control_dt
+    valid = log.valid.astype(log.tau.dtype) * (log.t > sim.config.warmup + 0.5 * dt)
+    scale = dt / (sim.total_mass * GRAVITY * jnp.maximum(jnp.abs(metrics["distance"]), 1e-2))
+    phases = jax.vmap(lambda t: gaits.leg_phases(t, params.step_time, params.offsets))(log.t - dt)
+    per_leg = sim.num_joints // gaits.NUM_LEGS
+    roles = ("hip", "knee") if per_leg == 2 else ("abduction", "hip", "knee")
+    power = (log.tau * log.qd).reshape(log.t.shape[0], gaits.NUM_LEGS, per_leg)
+    return power * (valid * scale)[:, None, None], roles, phases
 
 
 METRIC_NAMES = (
