@@ -171,6 +171,17 @@ def get_estimator(name: str, **options) -> Callable:
     return lambda loss_fn, theta, key: fn(loss_fn, theta, key, **options)
 
 
-def rollouts_per_estimate(name: str, num_pairs: int = 4) -> int:
-    """Rollouts (per randomised model) one estimate costs; gradient rollouts count 1."""
-    return 1 if name == "first_order" else 2 * num_pairs + 1
+def rollouts_per_estimate(name: str, num_pairs: int = 4, gradient_cost: float = 1.0) -> float:
+    """Rollouts (per randomised model) one estimate is charged.
+
+    Args:
+      name: estimator name.
+      num_pairs: antithetic pairs (zeroth_order, hybrid).
+      gradient_cost: rollouts one differentiated rollout is charged
+        (:attr:`Simulator.gradient_rollout_cost`: 1, or more with gradient windows).
+    """
+    if name == "first_order":
+        return gradient_cost
+    if name == "hybrid":
+        return 2 * num_pairs * gradient_cost + 1
+    return 2 * num_pairs + 1

@@ -20,7 +20,7 @@ from quad_jax.rollout import Simulator
 
 
 def make_gait_loss(sim: Simulator, objective: Objective, ranges: DomainRanges, num_models: int,
-                   push_ranges: PushRanges | None = None):
+                   push_ranges: PushRanges | None = None, windowed: bool = False):
     """``loss(params, key) -> (cost, (terms, metrics))`` averaged over randomised models.
 
     Args:
@@ -29,6 +29,8 @@ def make_gait_loss(sim: Simulator, objective: Objective, ranges: DomainRanges, n
       ranges: domain randomisation ranges.
       num_models: randomised models per evaluation (the expected cost over them).
       push_ranges: if given, each rollout also gets one random push on the base.
+      windowed: score with :meth:`Simulator.windowed_rollout` (the same values; the
+        gradient of a few windows per rollout, drawn from the key).
 
     Returns:
       A pure function of one gait and a PRNG key (vmap over gaits with the key
@@ -39,11 +41,17 @@ def make_gait_loss(sim: Simulator, objective: Objective, ranges: DomainRanges, n
     def loss(params: GaitParams, key):
         models, axes = randomize_models(sim.model, key, num_models, ranges, base_id)
         if push_ranges is None:
-            _, metrics = jax.vmap(sim.rollout, in_axes=(None, axes))(params, models)
+            pushes, push_axes = None, None
         else:
             # fold_in keeps the models identical to the push-free loss for the same key.
             pushes = random_pushes(jax.random.fold_in(key, 1), num_models, push_ranges)
-            _, metrics = jax.vmap(sim.rollout, in_axes=(None, axes, push_in_axes()))(
+            push_axes = push_in_axes()
+        if windowed:
+            window_keys = jax.random.split(jax.random.fold_in(key, 2), num_models)
+            _, metrics = jax.vmap(sim.windowed_rollout, in_axes=(None, axes, push_axes, 0))(
+                params, models, pushes, window_keys)
+        else:
+            _, metrics = jax.vmap(sim.rollout, in_axes=(None, axes, push_axes))(
                 params, models, pushes)
         target = sim.target_base_height(params)
         costs, terms = jax.vmap(lambda m: objective(m, target))(metrics)

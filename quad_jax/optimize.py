@@ -46,7 +46,7 @@ class PopulationState(NamedTuple):
     best_theta: dict  # single candidate
     best_value: float
     iteration: int
-    rollouts: int
+    rollouts: float  # rollouts charged (see estimators.rollouts_per_estimate)
     # the best candidate of each of the iterations with the lowest training values
     # (leading axis: ``evaluation.selection_archive``; unfilled slots have value inf)
     archive_theta: dict
@@ -252,6 +252,7 @@ def build_simulator(cfg: OptimizeConfig, duration: float | None = None, robot=No
     return Simulator(robot, SimConfig(
         duration=duration or s.duration, control_decimation=s.control_decimation,
         swing_type="bezier", warmup=s.warmup, truncation_window=s.truncation_window,
+        window_steps=s.window_steps, window_count=s.window_count,
         gravity_feedforward=s.gravity_feedforward, remat=s.remat))
 
 
@@ -304,8 +305,15 @@ class GaitOptimizer:
         if est.name == "hybrid":
             options["bias_tolerance"] = est.bias_tolerance
         self.estimator = estimators.get_estimator(est.name, **options)
-        self.rollouts_per_iteration = (cfg.population.size * cfg.randomization.num_models
-                                       * estimators.rollouts_per_estimate(est.name, est.num_pairs))
+        # Gradient estimators differentiate the windowed loss when sim.window_steps is set:
+        # the same values, the gradient of a few windows per rollout.
+        windowed = est.name != "zeroth_order" and self.sim.config.window_steps is not None
+        gradient_loss = self.make_loss(cfg.randomization.num_models, windowed)
+        self.gradient_loss = lambda theta, key: gradient_loss(self.space.to_params(theta), key)
+        self.rollouts_per_iteration = (
+            cfg.population.size * cfg.randomization.num_models
+            * estimators.rollouts_per_estimate(est.name, est.num_pairs,
+                                               self.sim.gradient_rollout_cost))
         self.optimizer = make_optimizer(cfg.optimizer)
         self.mesh = None
         n_dev = len(jax.devices())
@@ -327,9 +335,11 @@ class GaitOptimizer:
         self._select = jax.jit(lambda th, st, v, k: select_population(
             th, st, v, k, pop.select_fraction, pop.select_jitter, pop.islands))
 
-    def make_loss(self, num_models: int):
-        """The training loss on gaits: ``loss(params, key)`` over ``num_models`` models."""
-        return make_gait_loss(self.sim, self.objective, self.ranges, num_models, self.push_ranges)
+    def make_loss(self, num_models: int, windowed: bool = False):
+        """The training loss on gaits: ``loss(params, key)`` over ``num_models`` models
+        (``windowed``: its gradient from :meth:`Simulator.windowed_rollout`)."""
+        return make_gait_loss(self.sim, self.objective, self.ranges, num_models, self.push_ranges,
+                              windowed)
 
     # ---------------------------------------------------------------- state
     def init_state(self) -> PopulationState:
@@ -340,7 +350,7 @@ class GaitOptimizer:
         best = jax.tree.map(lambda x: x[0], theta)
         size = self.cfg.evaluation.selection_archive
         archive = jax.tree.map(lambda x: np.repeat(np.asarray(x)[None], size, 0), best)
-        return self._place(PopulationState(theta, opt_state, best, math.inf, 0, 0,
+        return self._place(PopulationState(theta, opt_state, best, math.inf, 0, 0.0,
                                            archive, np.full(size, np.inf)))
 
     def _place(self, state: PopulationState) -> PopulationState:
@@ -352,7 +362,7 @@ class GaitOptimizer:
 
     # ----------------------------------------------------------------- step
     def _step_impl(self, theta, opt_state, key):
-        return population_step(self.loss, self.estimator, self.optimizer, theta, opt_state, key,
+        return population_step(self.gradient_loss, self.estimator, self.optimizer, theta, opt_state, key,
                                self.cfg.population.common_random_numbers)
 
     def iteration_key(self, iteration: int):
@@ -410,7 +420,7 @@ class GaitOptimizer:
         s, history = checkpoint.load(path, self.cfg.model_dump(), self.init_state())
         arrays = lambda tree: jax.tree.map(jnp.asarray, tree)  # noqa: E731
         state = PopulationState(arrays(s.theta), arrays(s.opt_state), arrays(s.best_theta),
-                                float(s.best_value), int(s.iteration), int(s.rollouts),
+                                float(s.best_value), int(s.iteration), float(s.rollouts),
                                 jax.tree.map(np.asarray, s.archive_theta),
                                 np.asarray(s.archive_value))
         if not 0 <= state.iteration <= self.cfg.optimizer.iterations:

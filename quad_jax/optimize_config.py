@@ -53,8 +53,17 @@ class SimSection(StrictModel):
     warmup: float = Field(1.0, ge=0.0, le=60.0)
     control_decimation: int = Field(_SIM.control_decimation, ge=1, le=20)
     truncation_window: int | None = Field(_SIM.truncation_window, ge=1, le=100000)
+    window_steps: int | None = Field(_SIM.window_steps, ge=1, le=100000)
+    window_count: int = Field(_SIM.window_count, ge=1, le=1000)
     gravity_feedforward: bool = _SIM.gravity_feedforward
     remat: Literal["physics", "control"] | None = _SIM.remat
+
+    @model_validator(mode="after")
+    def _one_kind_of_window(self):
+        if self.window_steps is not None and self.truncation_window is not None:
+            raise ValueError(f"sim.window_steps = {self.window_steps} and sim.truncation_window "
+                             f"= {self.truncation_window}: set at most one of them")
+        return self
 
 
 class GaitStart(StrictModel):

@@ -59,6 +59,10 @@ class SimConfig:
       contact_threshold: a foot within this distance of the floor is in contact, m.
       truncation_window: if set, gradients are stopped between windows of this
         many control steps (truncated backpropagation through time).
+      window_steps: if set, :meth:`Simulator.windowed_rollout` backpropagates only
+        through ``window_count`` windows of this many control steps, started from
+        states of a forward pass without gradient (see that method).
+      window_count: windows backpropagated per :meth:`Simulator.windowed_rollout`.
       warmup: gait time excluded from the speed, energy and stability metrics
         (the start-up transient), s. Falls during the warm-up still count.
       gravity_feedforward: add ``J(q_des)^T f`` with ``f``'s vertical part
@@ -87,6 +91,8 @@ class SimConfig:
     fall_tilt: float = 1.0
     contact_threshold: float = 0.01
     truncation_window: int | None = None
+    window_steps: int | None = None
+    window_count: int = 2
     warmup: float = 0.0
     gravity_feedforward: bool = True
     remat: str | None = "physics"
@@ -108,6 +114,10 @@ class SimConfig:
         if self.truncation_window is not None and self.truncation_window < 1:
             raise ValueError(
                 f"SimConfig.truncation_window must be >= 1 or None, got {self.truncation_window}")
+        if self.window_steps is not None and self.window_steps < 1:
+            raise ValueError(f"SimConfig.window_steps must be >= 1 or None, got {self.window_steps}")
+        if self.window_count < 1:
+            raise ValueError(f"SimConfig.window_count must be >= 1, got {self.window_count}")
 
 
 class RolloutLog(NamedTuple):
@@ -260,6 +270,7 @@ class Simulator:
             raise ValueError(
                 f"SimConfig.truncation_window = {config.truncation_window} control steps must "
                 f"divide the horizon of {self.num_steps} steps")
+        self.eligible_windows = self._eligible_windows()
         self.total_mass = float(robot.total_mass)
         self.num_joints = len(spec.joint_names)
         self._qadr = np.array(robot.qpos_joint_adr)
@@ -280,6 +291,25 @@ class Simulator:
             self.geometry, config.swing_type, config.ramp_time, self._q_settled, self._kp,
             self._kd, self.total_mass, config.gravity_feedforward)
         self._stepped_types = {}
+
+    def _eligible_windows(self) -> np.ndarray:
+        """Indices of the whole windows of ``window_steps`` control steps that start after
+        the warm-up (those :meth:`windowed_rollout` may backpropagate through).
+
+        Raises:
+          ValueError: fewer of them than ``window_count``.
+        """
+        cfg = self.config
+        if cfg.window_steps is None:
+            return np.zeros(0, int)
+        first = int(np.ceil(cfg.warmup / self.control_dt / cfg.window_steps - 1e-9))
+        eligible = np.arange(first, self.num_steps // cfg.window_steps)
+        if eligible.size < cfg.window_count:
+            raise ValueError(
+                f"SimConfig.window_count = {cfg.window_count} windows of {cfg.window_steps} "
+                f"control steps do not fit after the {cfg.warmup} s warm-up of a "
+                f"{cfg.duration} s rollout ({eligible.size} fit)")
+        return eligible
 
     # ------------------------------------------------------------------ gaits
     def default_gait(self, name: str = "trot", **overrides) -> GaitParams:
@@ -330,28 +360,11 @@ class Simulator:
                 lambda m, d: mjx.step(m, d), model, self.init_data)
         return self._stepped_types[key]
 
-    def rollout(self, params: GaitParams, model: mjx.Model | None = None,
-                push: Push | None = None):
-        """Simulate one gait; returns ``(RolloutLog, metrics dict)``.
-
-        Args:
-          params: gait parameters (one set; vmap for batches).
-          model: an ``mjx.Model`` (e.g. one element of a randomised batch);
-            default: the robot's nominal model.
-          push: an external force on the base; default none.
-
-        Returns:
-          The per-step :class:`RolloutLog` and a dict of scalar metrics
-          (see :func:`rollout_metrics`).
-        """
-        model = self.model if model is None else model
-        push = no_push() if push is None else push
+    def _control_step(self, params: GaitParams, model: mjx.Model, push: Push):
+        """``(data, i) -> (data, StepRecord)``: control step ``i`` (planner, IK, PD,
+        ``control_decimation`` physics steps) of this gait on this model."""
         cfg = self.config
         dtype = params.step_time.dtype
-        data0 = jax.tree.map(lambda x, s: jnp.asarray(x, s.dtype), self.init_data,
-                             self._stepped_data_types(model))
-        base0 = data0.xpos[self._base]
-
         step = physics_step_fn(cfg.dot_matmul_jvp)
         if cfg.remat == "physics":
             # Matrix products are kept (cheap to store, costly to redo); inside a scan
@@ -385,10 +398,46 @@ class Simulator:
         if cfg.remat == "control":
             control_step = jax.checkpoint(control_step, prevent_cse=False,
                                           policy=jax.checkpoint_policies.dots_saveable)
+        return control_step
+
+    def _start_data(self, params: GaitParams, model: mjx.Model, push: Push):
+        """The settled start state in the dtypes ``mjx.step`` gives, tied to the inputs
+        (see :func:`_zero_tied_to`)."""
+        data0 = jax.tree.map(lambda x, s: jnp.asarray(x, s.dtype), self.init_data,
+                             self._stepped_data_types(model))
+        zero = _zero_tied_to(params.step_time.dtype, params, model, push)
+        return jax.tree.map(lambda x: x + zero.astype(x.dtype), data0)
+
+    def _finish(self, record: StepRecord, params: GaitParams, base0):
+        """``(RolloutLog, metrics)`` of a whole rollout's records."""
+        cfg = self.config
+        log = derive_log(
+            record, base0, dt=self.control_dt, foot_radius=self._foot_radius,
+            contact_threshold=cfg.contact_threshold,
+            fall_height=cfg.fall_height_fraction * self.target_base_height(params),
+            fall_tilt=cfg.fall_tilt)
+        return log, self.metrics(log, params, base0)
+
+    def rollout(self, params: GaitParams, model: mjx.Model | None = None,
+                push: Push | None = None):
+        """Simulate one gait; returns ``(RolloutLog, metrics dict)``.
+
+        Args:
+          params: gait parameters (one set; vmap for batches).
+          model: an ``mjx.Model`` (e.g. one element of a randomised batch);
+            default: the robot's nominal model.
+          push: an external force on the base; default none.
+
+        Returns:
+          The per-step :class:`RolloutLog` and a dict of scalar metrics
+          (see :func:`rollout_metrics`).
+        """
+        model = self.model if model is None else model
+        push = no_push() if push is None else push
+        control_step = self._control_step(params, model, push)
+        data0 = self._start_data(params, model, push)
         steps = jnp.arange(self.num_steps)
-        zero = _zero_tied_to(dtype, params, model, push)
-        data0 = jax.tree.map(lambda x: x + zero.astype(x.dtype), data0)
-        window = cfg.truncation_window
+        window = self.config.truncation_window
         if window is None:
             _, record = jax.lax.scan(control_step, data0, steps)
         else:
@@ -396,13 +445,106 @@ class Simulator:
                 return jax.lax.scan(control_step, jax.lax.stop_gradient(data), idx)
 
             _, record = jax.lax.scan(run_window, data0, steps.reshape(-1, window))
-            record = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), record)
-        log = derive_log(
-            record, base0, dt=self.control_dt, foot_radius=self._foot_radius,
-            contact_threshold=cfg.contact_threshold,
-            fall_height=cfg.fall_height_fraction * self.target_base_height(params),
-            fall_tilt=cfg.fall_tilt)
-        return log, self.metrics(log, params, base0)
+            record = _merge_windows(record)
+        return self._finish(record, params, data0.xpos[self._base])
+
+    def windowed_rollout(self, params: GaitParams, model: mjx.Model | None = None,
+                         push: Push | None = None, key=None):
+        """:meth:`rollout` whose gradient comes from a few short windows on the gait's cycle.
+
+        The whole rollout runs once without a gradient tape, in windows of
+        ``config.window_steps`` control steps, keeping each window's start state.
+        ``config.window_count`` of the windows after the warm-up (drawn with ``key``;
+        evenly spaced without one) are run again from their saved start states with
+        the gradient flowing, and take their place in the log: values are those of
+        :meth:`rollout`, while the gradient is that of truncated backpropagation
+        through those windows only, scaled by (eligible windows / ``window_count``)
+        so that over random draws it estimates the gradient through all of them.
+
+        Raises:
+          ValueError: ``config.window_steps`` is not set.
+        """
+        cfg = self.config
+        if cfg.window_steps is None:
+            raise ValueError("Simulator.windowed_rollout needs SimConfig.window_steps")
+        model = self.model if model is None else model
+        push = no_push() if push is None else push
+        frozen = jax.lax.stop_gradient((params, model, push))
+        data0 = self._start_data(*frozen)
+        num_windows = self.num_steps // cfg.window_steps
+        steps = jnp.arange(num_windows * cfg.window_steps).reshape(num_windows, -1)
+        forward = self._control_step(*frozen)
+
+        def run_window(data, idx):
+            end, record = jax.lax.scan(forward, data, idx)
+            return end, (data, record)
+
+        end, (starts, records) = jax.lax.scan(run_window, data0, steps)
+        _, rest = jax.lax.scan(forward, end, jnp.arange(steps.size, self.num_steps))
+        chosen = self._chosen_windows(key)
+        zero = _zero_tied_to(params.step_time.dtype, params, model, push)
+        again = jax.vmap(lambda d, idx: jax.lax.scan(
+            self._control_step(params, model, push), d, idx)[1])(
+            jax.tree.map(lambda x: x[chosen] + zero.astype(x.dtype), starts), steps[chosen])
+        scale = self.eligible_windows.size / cfg.window_count
+        again = jax.tree.map(
+            lambda r: jax.lax.stop_gradient(r) + scale * (r - jax.lax.stop_gradient(r)), again)
+        records = jax.tree.map(lambda full, part: full.at[chosen].set(part), records, again)
+        records, rest = _carry_translation(records, rest, again.base_pos[:, -1, :2], chosen)
+        record = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), _merge_windows(records), rest)
+        return self._finish(record, params, data0.xpos[self._base])
+
+    def _chosen_windows(self, key):
+        """Indices of the ``window_count`` windows that :meth:`windowed_rollout` backpropagates."""
+        eligible, count = self.eligible_windows, self.config.window_count
+        if key is None:
+            pick = np.linspace(0, eligible.size - 1, count).round().astype(int)
+            return jnp.asarray(eligible[pick])
+        return jax.random.permutation(key, jnp.asarray(eligible))[:count]
+
+    @property
+    def gradient_rollout_cost(self) -> float:
+        """Rollouts one gradient of :meth:`windowed_rollout` is charged (a full forward
+        pass plus the re-run windows' steps), or 1 for :meth:`rollout`."""
+        cfg = self.config
+        if cfg.window_steps is None:
+            return 1.0
+        return 1.0 + cfg.window_count * cfg.window_steps / self.num_steps
+
+
+def _carry_translation(records: StepRecord, rest: StepRecord, ends, chosen):
+    """Shift every step after a re-run window by (the gradient of) its end's horizontal
+    base position.
+
+    On a flat floor the dynamics do not change under horizontal translation, so to first
+    order a window that ends ``d`` further ahead moves the rest of the rollout by ``d``.
+    Without the shift the windows' gradients would cancel in every metric made of
+    differences of consecutive positions (the distance, the feet's slip): the step after
+    a window starts from the saved state, whose position has no gradient. Values are
+    unchanged (the shift is ``x - stop_gradient(x)``).
+
+    Args:
+      records: per-window records, leading ``(windows, steps)`` axes.
+      rest: records of the steps after the last whole window (leading time axis).
+      ends: ``(len(chosen), 2)`` horizontal base position at the end of each re-run window.
+      chosen: indices of the re-run windows.
+    """
+    shift = ends - jax.lax.stop_gradient(ends)
+    per_window = jnp.zeros((records.base_pos.shape[0], 2), ends.dtype).at[chosen].set(shift)
+    before = jnp.cumsum(per_window, axis=0) - per_window  # shifts of earlier windows only
+    total = jnp.sum(per_window, axis=0)
+
+    def moved(r: StepRecord, offset_base, offset_feet):
+        return r._replace(base_pos=r.base_pos.at[..., :2].add(offset_base),
+                          feet_pos=r.feet_pos.at[..., :2].add(offset_feet))
+
+    records = moved(records, before[:, None, :], before[:, None, None, :])
+    return records, moved(rest, total, total)
+
+
+def _merge_windows(record):
+    """Records with leading ``(windows, steps)`` axes as one time axis."""
+    return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), record)
 
 
 def derive_log(record: StepRecord, base0, *, dt, foot_radius, contact_threshold, fall_height,
@@ -445,6 +587,10 @@ def rollout_metrics(log: RolloutLog, base0, *, dt, warmup, total_mass, z_base, h
       log: the rollout's log; its length T is the horizon.
       base0: the base position before the first step ``(3,)``.
       dt: control time step, s.
+      window_steps: if set, :meth:`Simulator.windowed_rollout` backpropagates only
+        through ``window_count`` windows of this many control steps, started from
+        states of a forward pass without gradient (see that method).
+      window_count: windows backpropagated per :meth:`Simulator.windowed_rollout`.
       warmup: gait time excluded from the speed, energy and stability metrics, s.
       total_mass: kg.
       z_base, height_offset: the gait's target base height is ``z_base +
