@@ -37,8 +37,9 @@ class GaitParams(NamedTuple):
       z_base: stance foot depth below the hip, m.
       duty: stance fraction of the period, in (0, 1).
       offsets: per-leg phase offsets (FR, FL, RR, RL), shape ``(4,)``.
-      swing_controls: interior Bezier control points ``(N - 4, 2)`` (x in step
-        lengths, lift in step heights); unused by the sine swing.
+      swing_controls: interior Bezier control points (x in step lengths, lift in
+        step heights), ``(N - 4, 2)`` shared by the four legs or ``(4, N - 4, 2)``
+        one polygon per leg (FR, FL, RR, RL); unused by the sine swing.
       penetration: extra stance depth at mid-stance, m.
       axial_support: lean of the stance legs' weight feed-forward force: 0 pushes
         straight down, 1 along the hip-foot line (no hip torque); its vertical part
@@ -77,11 +78,7 @@ class GaitParams(NamedTuple):
         if swing_controls is None:
             swing_controls = swing.default_bezier_controls(num_control_points)
         swing_controls = np.asarray(swing_controls, dtype=float)
-        if swing_controls.ndim != 2 or swing_controls.shape[1] != 2 or swing_controls.shape[0] < 1:
-            raise ValueError(
-                "swing_controls must have shape (N - 4, 2) with N >= 5 control points, "
-                f"got {swing_controls.shape}"
-            )
+        check_swing_controls_shape(swing_controls.shape)
         as_array = lambda v: jnp.asarray(v, dtype=dtype)  # noqa: E731
         return cls(as_array(step_time), as_array(step_length), as_array(step_height),
                    as_array(z_base), as_array(duty), as_array(offsets),
@@ -95,6 +92,46 @@ class GaitParams(NamedTuple):
         kwargs = dict(offsets=pattern.offsets, duty=pattern.duty)
         kwargs.update(overrides)
         return cls.create(**kwargs)
+
+
+def check_swing_controls_shape(shape) -> None:
+    """Raise ``ValueError`` unless ``shape`` is ``(N - 4, 2)`` or ``(4, N - 4, 2)``, N >= 5."""
+    shape = tuple(shape)
+    shared = len(shape) == 2
+    per_leg = len(shape) == 3 and shape[0] == gaits.NUM_LEGS
+    if not (shared or per_leg) or shape[-1] != 2 or shape[-2] < 1:
+        raise ValueError(
+            "swing_controls must have shape (N - 4, 2) (shared by the legs) or "
+            f"(4, N - 4, 2) (one polygon per leg FR, FL, RR, RL) with N >= 5 control points, "
+            f"got {shape}")
+
+
+def swing_is_per_leg(params: GaitParams) -> bool:
+    """Whether ``params`` hold one swing control polygon per leg (``(4, N - 4, 2)``)."""
+    return jnp.ndim(params.swing_controls) == 3
+
+
+def per_leg_swing(params: GaitParams) -> GaitParams:
+    """``params`` with one swing polygon per leg: a shared polygon copied to all four."""
+    if swing_is_per_leg(params):
+        return params
+    controls = jnp.asarray(params.swing_controls)
+    return params._replace(swing_controls=jnp.broadcast_to(
+        controls, (gaits.NUM_LEGS,) + controls.shape))
+
+
+def leg_params(params: GaitParams, leg: int) -> GaitParams:
+    """The parameters leg ``leg`` (0 FR, 1 FL, 2 RR, 3 RL) runs: its own swing polygon."""
+    if swing_is_per_leg(params):
+        return params._replace(swing_controls=params.swing_controls[leg])
+    return params
+
+
+def _leg_axes(params: GaitParams) -> GaitParams:
+    """``vmap`` axes of ``params`` over the four legs: the per-leg swing polygons' leading
+    axis, every other field (and a shared polygon) unmapped."""
+    axes = GaitParams(*(None,) * len(GaitParams._fields))
+    return axes._replace(swing_controls=0) if swing_is_per_leg(params) else axes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,14 +167,21 @@ def leg_foot_target(params: GaitParams, phase, swing_type: str = "bezier"):
     """Sagittal foot target ``[x, z]`` of one leg at gait ``phase``.
 
     Args:
-      params: gait parameters.
+      params: gait parameters with ONE swing polygon ``(N - 4, 2)`` (the leg's own:
+        :func:`leg_params`).
       phase: the leg's phase in [0, 1).
       swing_type: ``"sine"`` (the tutorial's) or ``"bezier"``.
 
     Returns:
       ``[x, z]`` in the hip frame (x forward, z down), m.
+
+    Raises:
+      ValueError: per-leg swing polygons ``(4, N - 4, 2)`` with the Bezier swing.
     """
     _check_swing(swing_type)
+    if swing_type == "bezier" and swing_is_per_leg(params):
+        raise ValueError("leg_foot_target takes one leg's swing polygon (N - 4, 2), got "
+                         f"{jnp.shape(params.swing_controls)}: select it with leg_params")
     duty = params.duty
     stance = in_stance(phase, duty)
     # Progress through the current sub-phase with ONE reciprocal: the stance progress
@@ -167,10 +211,12 @@ def foot_targets(params: GaitParams, t, swing_type: str = "bezier"):
       swing_type: ``"sine"`` or ``"bezier"``.
 
     Returns:
-      Array ``(4, 2)`` of ``[x, z]`` per leg (FR, FL, RR, RL), hip frames.
+      Array ``(4, 2)`` of ``[x, z]`` per leg (FR, FL, RR, RL), hip frames; with
+      per-leg swing polygons leg ``i`` follows polygon ``i``.
     """
     phases = leg_phases(t, params.step_time, params.offsets)
-    return jax.vmap(leg_foot_target, in_axes=(None, 0, None))(params, phases, swing_type)
+    return jax.vmap(leg_foot_target, in_axes=(_leg_axes(params), 0, None))(
+        params, phases, swing_type)
 
 
 def spatial_foot_targets(params: GaitParams, t, geometry: LegGeometry,
@@ -256,7 +302,8 @@ def joint_target_series(params: GaitParams, times, geometry: LegGeometry = LegGe
     laid out as the tutorial's per-leg joint-angle series (time last). Each leg's
     foot target and IK are evaluated together, so that under ``jit`` XLA:CPU
     fuses the whole planner + IK into one loop that vectorises along time
-    (``experiments/bench_kinematics.py`` measures both layouts).
+    (``experiments/bench_kinematics.py`` measures both layouts). With per-leg swing
+    polygons the legs' vmap maps over them (leg ``i`` follows polygon ``i``).
 
     Args:
       params: gait parameters (one set).
@@ -277,8 +324,8 @@ def joint_target_series(params: GaitParams, times, geometry: LegGeometry = LegGe
     dtype = params.step_time.dtype
     ik, signs, sign_axes = _leg_ik(geometry, dtype)
 
-    def leg_joints(phase, *leg_signs):
-        x, z = leg_foot_target(params, phase, swing_type)
+    def leg_joints(leg, phase, *leg_signs):
+        x, z = leg_foot_target(leg, phase, swing_type)
         if geometry.abduction_offset is None:
             foot = jnp.stack([x, z])
         else:  # the foot stays below the thigh: y = the leg's side offset
@@ -288,7 +335,7 @@ def joint_target_series(params: GaitParams, times, geometry: LegGeometry = LegGe
 
     def at_time(t):
         phases = leg_phases(t, params.step_time, params.offsets)
-        return jax.vmap(leg_joints, (0,) + sign_axes)(phases, *signs)
+        return jax.vmap(leg_joints, (_leg_axes(params), 0) + sign_axes)(params, phases, *signs)
 
     columns = jax.vmap(at_time, out_axes=-1)(times.astype(dtype))  # J arrays (4, T)
     return jnp.stack(columns, axis=1)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import jax
 import jax.numpy as jnp
@@ -361,3 +362,86 @@ def test_joint_target_series_vmaps_and_checks_times():
     assert not np.allclose(out[0], out[1])
     with pytest.raises(ValueError, match=r"times must be 1-D.*\(2, 3\)"):
         P.joint_target_series(P.GaitParams.create(), jnp.zeros((2, 3)))
+
+
+# ----------------------------------------------------------------------------
+# Per-leg swing polygons
+# ----------------------------------------------------------------------------
+
+_PER_LEG_GEOMETRY = P.LegGeometry(0.21, 0.21, 0.08, (1, 1, 1, 1), (-1, -1, -1, -1))
+
+
+def _controller(geometry: P.LegGeometry):
+    from quad_jax import control
+
+    joints = G.NUM_LEGS * geometry.joints_per_leg
+    return control.Controller(geometry, "bezier", ramp_time=0.2, q_start=np.zeros(joints),
+                              kp=np.full(joints, 60.0), kd=np.full(joints, 2.0), total_mass=12.0)
+
+
+def _commands(params, geometry, times):
+    from quad_jax import control
+
+    ctrl = _controller(geometry)
+    return jax.jit(jax.vmap(lambda p, t: control.joint_commands(ctrl, p, t), (None, 0)))(
+        params, times)
+
+
+def test_shared_swing_polygon_traces_the_legs_as_one_vmap_over_phases():
+    # The shared (N - 4, 2) polygon keeps the planner's original computation: one vmap of
+    # leg_foot_target over the legs' phases with the parameters unmapped (same jaxpr).
+    params = _params(duty=0.55, step_time=0.4)
+
+    def original(p, t):
+        phases = P.leg_phases(t, p.step_time, p.offsets)
+        return jax.vmap(P.leg_foot_target, in_axes=(None, 0, None))(p, phases, "bezier")
+
+    t = jnp.asarray(0.3)
+    assert str(jax.make_jaxpr(P.foot_targets)(params, t)) == \
+        str(jax.make_jaxpr(original)(params, t))
+
+
+@pytest.mark.parametrize("geometry", [P.LegGeometry(), _PER_LEG_GEOMETRY])
+def test_per_leg_copies_of_the_shared_polygon_give_identical_commands(geometry):
+    z_base = 0.3 if geometry.abduction_offset is not None else 0.42
+    params = _params(duty=0.55, step_time=0.4, z_base=z_base)
+    per_leg = P.per_leg_swing(params)
+    assert per_leg.swing_controls.shape == (4,) + params.swing_controls.shape
+    assert P.per_leg_swing(per_leg) is per_leg
+    times = jnp.linspace(0.0, 0.9, 46)
+    for a, b in zip(_commands(params, geometry, times), _commands(per_leg, geometry, times)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    series = jax.jit(P.joint_target_series, static_argnums=2)
+    np.testing.assert_array_equal(series(params, times, geometry),
+                                  series(per_leg, times, geometry))
+
+
+def test_a_legs_own_polygon_changes_only_that_leg():
+    params = P.per_leg_swing(_params(duty=0.55, step_time=0.4))
+    rr = params.swing_controls[G.RR]
+    changed = params._replace(swing_controls=params.swing_controls.at[G.RR].set(
+        rr.at[:, 1].multiply(1.3).at[:, 0].add(0.1)))
+    times = jnp.linspace(0.0, 0.8, 81)  # two periods: every leg swings
+    q0 = np.asarray(_commands(params, P.LegGeometry(), times).q).reshape(81, 4, 2)
+    q1 = np.asarray(_commands(changed, P.LegGeometry(), times).q).reshape(81, 4, 2)
+    others = [G.FR, G.FL, G.RL]
+    np.testing.assert_array_equal(q1[:, others], q0[:, others])
+    assert np.abs(q1[:, G.RR] - q0[:, G.RR]).max() > 1e-2
+    # the swing's lift reaches leg RR's foot target only
+    feet = jax.vmap(P.foot_targets, (None, 0))
+    dz = np.asarray(feet(changed, times) - feet(params, times))[..., 1]
+    assert np.all(dz[:, others] == 0.0) and dz[:, G.RR].min() < -1e-3
+    # one leg's parameters: its own polygon
+    np.testing.assert_array_equal(P.leg_params(changed, G.RR).swing_controls,
+                                  changed.swing_controls[G.RR])
+
+
+def test_per_leg_swing_shapes_are_checked():
+    per_leg = P.GaitParams.create(swing_controls=np.zeros((4, 3, 2)))
+    assert per_leg.swing_controls.shape == (4, 3, 2) and P.swing_is_per_leg(per_leg)
+    for shape in [(3, 8, 2), (4, 8, 3), (4, 0, 2), (2, 4, 8, 2)]:
+        with pytest.raises(ValueError, match=r"swing_controls.*\(4, N - 4, 2\).*"
+                                             + re.escape(str(shape))):
+            P.GaitParams.create(swing_controls=np.zeros(shape))
+    with pytest.raises(ValueError, match="one leg's swing polygon.*leg_params"):
+        P.leg_foot_target(per_leg, 0.7, "bezier")
