@@ -7,8 +7,9 @@ The tutorial's format is accepted as is::
            phase_offset: [0.0, 0.5, 0.5, 0.0]}
 
 Optional gait keys: ``name`` (a named gait supplying offsets and duty),
-``duty``, ``swing`` (``sine`` | ``bezier``), ``swing_controls`` (list of
-``[x, lift]`` interior Bezier points), ``penetration``, ``axial_support``,
+``duty``, ``swing`` (``sine`` | ``bezier``), ``swing_controls`` (a list of
+``[x, lift]`` interior Bezier points shared by the legs, or four such lists, one
+per leg FR, FL, RR, RL), ``penetration``, ``axial_support``,
 ``stance_stiffness``, ``stance_damping``.
 """
 
@@ -32,6 +33,10 @@ if typing.TYPE_CHECKING:  # the planner (JAX) is imported only to build paramete
     from quad_jax.planner import GaitParams, LegGeometry
 
 MAX_SWING_CONTROLS = 16  # interior Bezier points of a swing curve
+MAX_CONTROL_COORDINATE = 10.0  # |x|, |lift| of a control point, step lengths / heights
+
+# [x, lift] pairs shared by the legs, or one list of pairs per leg (FR, FL, RR, RL)
+SwingControls = list[list[float]] | list[list[list[float]]]
 
 
 class _Strict(StrictModel):
@@ -56,9 +61,8 @@ class GaitConfig(_Strict):
     duty: float | None = Field(None, ge=0.05, le=0.95)
     phase_offset: list[float] | None = Field(None, min_length=4, max_length=4)
     swing: Literal["sine", "bezier"] = "sine"
-    # [x, lift] pairs in step lengths / step heights
-    swing_controls: list[list[float]] | None = Field(None, min_length=1,
-                                                     max_length=MAX_SWING_CONTROLS)
+    # [x, lift] pairs in step lengths / step heights, shared or per leg
+    swing_controls: SwingControls | None = None
     # may be negative (a shallower mid-stance); reach is checked
     penetration: float = Field(0.0, ge=-10.0, le=10.0)
     axial_support: float = Field(0.0, ge=-2.0, le=2.0)
@@ -80,13 +84,28 @@ class GaitConfig(_Strict):
             raise ValueError(f"each phase offset must be in [0, 1), got {list(v)}")
         return v
 
-    @pydantic.field_validator("swing_controls")
+    @pydantic.field_validator("swing_controls", mode="before")
     @classmethod
-    def _control_pairs(cls, v):
-        if v is not None and any(len(p) != 2 for p in v):
-            raise ValueError("each swing control point must be a pair [x, lift]")
-        if v is not None and not all(abs(c) <= 10.0 for p in v for c in p):
-            raise ValueError("swing control coordinates must lie in [-10, 10] "
+    def _control_polygons(cls, v):
+        if v is None:
+            return v
+        allowed = (f"allowed: a list of M [x, lift] pairs shared by the legs, or "
+                   f"{gaits.NUM_LEGS} such lists (legs FR, FL, RR, RL), 1 <= M <= "
+                   f"{MAX_SWING_CONTROLS}")
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"swing_controls must be numbers of one array shape; {allowed}") \
+                from None
+        shared = a.ndim == 2
+        per_leg = a.ndim == 3 and a.shape[0] == gaits.NUM_LEGS
+        if not (shared or per_leg) or a.shape[-1] != 2 \
+                or not 1 <= a.shape[-2] <= MAX_SWING_CONTROLS:
+            raise ValueError(f"swing_controls has shape {a.shape}; {allowed} (shape (M, 2) "
+                             f"or ({gaits.NUM_LEGS}, M, 2))")
+        if not np.all(np.abs(a) <= MAX_CONTROL_COORDINATE):  # NaN fails too
+            raise ValueError(f"swing control coordinates must be finite and lie in "
+                             f"[-{MAX_CONTROL_COORDINATE:g}, {MAX_CONTROL_COORDINATE:g}] "
                              "(step lengths / step heights)")
         return v
 
@@ -172,6 +191,12 @@ def _shortest(v) -> float:
     return float(str(np.float32(v))) if v.dtype == np.float32 else float(v)
 
 
+def _shortest_lists(a) -> list:
+    """An array as nested lists of :func:`_shortest` floats."""
+    a = np.asarray(a)
+    return [_shortest_lists(row) if row.ndim else _shortest(row) for row in a]
+
+
 def gait_config_from_params(params: GaitParams, swing: str = "bezier") -> GaitConfig:
     """The :class:`GaitConfig` describing one (un-batched) parameter set.
 
@@ -185,7 +210,7 @@ def gait_config_from_params(params: GaitParams, swing: str = "bezier") -> GaitCo
         duty=to_float(params.duty),
         phase_offset=[_shortest(np.asarray(o) % 1.0) for o in np.asarray(params.offsets)],
         swing=swing,
-        swing_controls=[[_shortest(v) for v in row] for row in np.asarray(params.swing_controls)],
+        swing_controls=_shortest_lists(params.swing_controls),
         penetration=to_float(params.penetration),
         axial_support=to_float(params.axial_support),
         stance_stiffness=to_float(params.stance_stiffness),
@@ -199,7 +224,8 @@ GAIT_FILE_HEADER = """\
 # centre, z down) and penetration m; duty and phase_offset fractions of the period
 # (legs FR, FL, RR, RL); axial_support, stance_stiffness, stance_damping are factors.
 # swing_controls: the interior control points of the Bezier swing curve, each [x, lift]
-# with x in step lengths (relative to the hip, forward positive) and lift in step heights.
+# with x in step lengths (relative to the hip, forward positive) and lift in step heights;
+# one list shared by the legs, or four lists (legs FR, FL, RR, RL), one polygon per leg.
 """
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -108,6 +110,45 @@ def test_write_then_load_round_trip_bezier(tmp_path):
     assert cfg.gait.swing == "bezier"
     assert cfg.leg == leg
     _assert_params_equal(C.gait_params(cfg.gait), params, atol=1e-7)
+
+
+def test_write_then_load_round_trip_per_leg_swing(tmp_path):
+    rng = np.random.default_rng(11)
+    shared = np.asarray(P.GaitParams.create().swing_controls)
+    controls = shared[None] + rng.normal(0, 0.05, (4,) + shared.shape)
+    params = P.GaitParams.create(step_time=0.45, step_length=0.12, step_height=0.06,
+                                 z_base=0.42, duty=0.55, swing_controls=controls)
+    path = C.write_gait_file(tmp_path / "per_leg.yaml", params, swing="bezier")
+    assert "four lists (legs FR, FL, RR, RL)" in path.read_text()
+    cfg = C.load_gait_file(path)
+    assert np.asarray(cfg.gait.swing_controls).shape == (4,) + shared.shape
+    back = C.gait_params(cfg.gait)
+    _assert_params_equal(back, params, atol=1e-7)
+    # float32 parameters reload bit for bit
+    p32 = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), params)
+    again = C.load_gait_file(C.write_gait_file(tmp_path / "f32.yaml", p32, swing="bezier"))
+    np.testing.assert_array_equal(C.gait_params(again.gait, jnp.float32).swing_controls,
+                                  p32.swing_controls)
+
+
+@pytest.mark.parametrize("controls,shape", [
+    ("[[[0.1, 0.5]], [[0.1, 0.5]], [[0.1, 0.5]]]", r"\(3, 1, 2\)"),
+    ("[[[0.1, 0.5, 0.2]], [[0.1, 0.5, 0.2]], [[0.1, 0.5, 0.2]], [[0.1, 0.5, 0.2]]]",
+     r"\(4, 1, 3\)"),
+    ("[[0.1, 0.5, 0.2]]", r"\(1, 3\)"),
+])
+def test_swing_controls_of_a_wrong_shape(tmp_path, controls, shape):
+    path = _write(tmp_path, _edit(swing="bezier", swing_controls=controls))
+    msg = _assert_error(path, r"gait\.swing_controls", f"has shape {shape}",
+                        r"allowed: .*shared by the legs, or 4 such lists \(legs FR, FL, RR, RL\)",
+                        r"\(got \[\[")
+    assert "\n" not in msg
+
+
+def test_swing_controls_of_unequal_legs(tmp_path):
+    ragged = "[[[0.1, 0.5]], [[0.1, 0.5]], [[0.1, 0.5]], [[0.1, 0.5], [0.2, 0.6]]]"
+    path = _write(tmp_path, _edit(swing="bezier", swing_controls=ragged))
+    _assert_error(path, r"gait\.swing_controls", "numbers of one array shape", "allowed: ")
 
 
 def test_penetration_and_axial_support_are_checked(tmp_path):
