@@ -36,7 +36,7 @@ from quad_jax.optimize import (CHECKPOINT_NAME, GaitOptimizer, build_simulator,
                                push_ranges_from_config)
 from quad_jax.optimize_config import SELECTION_METRICS, OptimizeConfig, dump_config
 from quad_jax.errors import ConfigError, RunFailed
-from quad_jax.planner import GaitParams
+from quad_jax.planner import GaitParams, leg_params, swing_is_per_leg
 
 
 
@@ -183,6 +183,26 @@ def native_agreement(sim, params) -> dict:
     return out
 
 
+def _swing_curves(gaits: dict) -> tuple[dict, dict]:
+    """Bezier swing curves ``(101, 2)`` and control polygons of named gaits, in metres;
+    a gait with per-leg polygons gives one curve per leg (``"optimised FR"``, ...)."""
+    from quad_jax import swing
+    from quad_jax.gaits import LEG_NAMES
+
+    s = jnp.linspace(0.0, 1.0, 101)
+    curves, polygons = {}, {}
+    for label, gait in gaits.items():
+        legs = ([(f"{label} {name}", leg_params(gait, i)) for i, name in enumerate(LEG_NAMES)]
+                if swing_is_per_leg(gait) else [(label, gait)])
+        for name, p in legs:
+            xz = jax.vmap(lambda u: jnp.stack(swing.bezier_swing_position(
+                u, p.swing_controls, p.step_length, p.step_height, p.z_base, p.duty)))(s)
+            curves[name] = np.asarray(xz)
+            polygons[name] = np.asarray(swing.bezier_swing_control_points(
+                p.swing_controls, p.step_length, p.step_height, p.z_base, p.duty))
+    return curves, polygons
+
+
 def write_run_plots(opt: GaitOptimizer, history: list, best, out_dir: Path, sim_eval) -> dict:
     """Learning curves, swing before/after, foot trajectories, gait diagram, rollout plots."""
     from quad_jax import plots, simulate
@@ -190,16 +210,7 @@ def write_run_plots(opt: GaitOptimizer, history: list, best, out_dir: Path, sim_
 
     files = {"learning_curves": str(plots.plot_learning_curves(history, out_dir / "learning_curves.png",
                                                                opt.cfg.objective.target_speed))}
-    s = jnp.linspace(0.0, 1.0, 101)
-    curves, polygons = {}, {}
-    from quad_jax import swing
-
-    for label, p in (("initial", opt.start_gait), ("optimised", best)):
-        xz = jax.vmap(lambda u: jnp.stack(swing.bezier_swing_position(
-            u, p.swing_controls, p.step_length, p.step_height, p.z_base, p.duty)))(s)
-        curves[label] = np.asarray(xz)
-        polygons[label] = np.asarray(swing.bezier_swing_control_points(
-            p.swing_controls, p.step_length, p.step_height, p.z_base, p.duty))
+    curves, polygons = _swing_curves({"initial": opt.start_gait, "optimised": best})
     files["swing"] = str(plots.plot_swing_curves(curves, out_dir / "swing_before_after.png",
                                                  polygons, ground_z=float(best.z_base)))
     period = float(best.step_time)
@@ -401,7 +412,8 @@ def _select_and_verify(cfg, opt, state, progress: bool):
                                              ev.selection_seconds)
     say(progress, f"[optimize] verifying on {ev.num_rollouts} unseen randomised "
                    f"rollouts of {ev.seconds:g} s with pushes...")
-    verification, sim_eval = verify_gaits(cfg, opt, {"initial": opt.start_gait, "best": best})
+    # the start gait in the search space's swing layout: one compile scores both
+    verification, sim_eval = verify_gaits(cfg, opt, {"initial": opt.space.base, "best": best})
     native = None
     if ev.native and _is_finite_result(verification["best"]):
         say(progress, "[optimize] cross-checking the best gait in native MuJoCo...")

@@ -207,7 +207,7 @@ def default_bounds(sim: Simulator, cfg: OptimizeConfig) -> SearchBounds:
     defaults = SearchBounds()
     fixed = {name: Bounds(*getattr(given, name)) if getattr(given, name)
              else getattr(defaults, name) for name in _FIXED_BOUND_FIELDS}
-    degree = np.asarray(sim.default_gait().swing_controls).shape[0] + 3
+    degree = np.asarray(sim.default_gait().swing_controls).shape[-2] + 3
     scaled = _robot_scaled_bounds(sim.robot.spec, given, fixed, degree)
     return SearchBounds(**fixed, **{k: Bounds(*v) for k, v in scaled.items()})
 

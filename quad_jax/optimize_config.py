@@ -18,7 +18,7 @@ from pydantic import Field, field_validator, model_validator
 from quad_jax.estimators import ESTIMATORS
 from quad_jax.files import atomic_write_text
 from quad_jax.gaits import GAITS
-from quad_jax.search_space import OPTIONAL_FIELDS
+from quad_jax.search_space import OPTIMISE_CHOICES
 from quad_jax.objectives import ObjectiveWeights
 from quad_jax.randomize import DomainRanges, PushSection
 from quad_jax.rollout import SimConfig
@@ -115,9 +115,9 @@ class SearchSection(StrictModel):
     @field_validator("optimise")
     @classmethod
     def _known(cls, v):
-        bad = [f for f in v if f not in OPTIONAL_FIELDS]
+        bad = [f for f in v if f not in OPTIMISE_CHOICES]
         if bad:
-            raise ValueError(f"unknown field(s) {bad}; allowed: {list(OPTIONAL_FIELDS)} "
+            raise ValueError(f"unknown field(s) {bad}; allowed: {list(OPTIMISE_CHOICES)} "
                              "(step_length, step_height and swing_controls are always optimised)")
         return v
 

@@ -5,7 +5,8 @@ Each optimised field is reparametrised through a sigmoid into its bounds,
 feasible gait and gradients never hit a clipping cliff. At construction the
 worst corner of the bounds box is checked against the leg's workspace, so
 every candidate's stance and swing (the whole Bezier control polygon) is
-IK-reachable by construction.
+IK-reachable by construction. The swing bounds hold for every control point of
+every leg's polygon, so the check covers per-leg polygons (``per_leg_swing``) too.
 
 Phase offsets are periodic and need no bounds: ``offset = base + theta``
 (mod 1 inside the phase formula); the FR offset stays fixed as the reference.
@@ -21,13 +22,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from quad_jax import kinematics
-from quad_jax.planner import GaitParams, LegGeometry
+from quad_jax.planner import GaitParams, LegGeometry, per_leg_swing, swing_is_per_leg
 
 SCALAR_FIELDS = ("step_time", "step_length", "step_height", "z_base", "duty", "penetration",
                  "axial_support", "stance_stiffness", "stance_damping")
 ALWAYS_OPTIMISED = ("step_length", "step_height", "swing_controls")
 OPTIONAL_FIELDS = ("step_time", "duty", "z_base", "penetration", "axial_support",
                    "stance_stiffness", "stance_damping", "offsets")
+# Not a field: one swing control polygon per leg, (4, N - 4, 2), instead of a shared one.
+PER_LEG_SWING = "per_leg_swing"
+OPTIMISE_CHOICES = OPTIONAL_FIELDS + (PER_LEG_SWING,)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,7 +80,10 @@ class SearchSpace:
       optimise: optional fields to optimise in addition to step length, step
         height and the swing control points (any of ``step_time``, ``duty``,
         ``z_base``, ``penetration``, ``axial_support``, ``stance_stiffness``,
-        ``stance_damping``, ``offsets``).
+        ``stance_damping``, ``offsets``), and ``per_leg_swing``: optimise one swing
+        polygon per leg, ``(4, N - 4, 2)``, starting from ``base``'s (a shared
+        polygon copied to each leg). A ``base`` with per-leg polygons keeps them
+        per leg either way.
 
     Raises:
       ValueError: unknown field names, empty/inverted bounds, or bounds whose
@@ -85,16 +92,16 @@ class SearchSpace:
 
     def __init__(self, base: GaitParams, geometry: LegGeometry,
                  bounds: SearchBounds = SearchBounds(), optimise=("step_time",)):
-        unknown = sorted(set(optimise) - set(OPTIONAL_FIELDS))
+        unknown = sorted(set(optimise) - set(OPTIMISE_CHOICES))
         if unknown:
             raise ValueError(f"search_space.optimise: unknown field(s) {unknown}; "
-                             f"allowed: {list(OPTIONAL_FIELDS)}")
+                             f"allowed: {list(OPTIMISE_CHOICES)}")
         for f in dataclasses.fields(bounds):
             b = getattr(bounds, f.name)
             if not b.low <= b.high:
                 raise ValueError(f"search_space.bounds.{f.name} = [{b.low}, {b.high}]: "
                                  "low must be <= high")
-        self.base = base
+        self.base = per_leg_swing(base) if PER_LEG_SWING in optimise else base
         self.geometry = geometry
         self.bounds = bounds
         self.fields = tuple(ALWAYS_OPTIMISED) + tuple(f for f in OPTIONAL_FIELDS if f in optimise)
@@ -115,7 +122,7 @@ class SearchSpace:
         _, l_hi = self._range("step_length")
         _, h_hi = self._range("step_height")
         duty_lo, _ = self._range("duty")
-        degree = np.asarray(self.base.swing_controls).shape[0] + 3
+        degree = np.asarray(self.base.swing_controls).shape[-2] + 3
         x_hull = max(0.5 + (1 - duty_lo) / (duty_lo * degree),
                      abs(self.bounds.swing_x.low), abs(self.bounds.swing_x.high))
         lift_hi = max(self.bounds.swing_lift.high, 1.0)
@@ -163,23 +170,34 @@ class SearchSpace:
             if name in SCALAR_FIELDS:
                 updates[name] = self._squash(theta[name], getattr(self.bounds, name))
             elif name == "swing_controls":
-                x = self._squash(theta[name][:, 0], self.bounds.swing_x)
-                lift = self._squash(theta[name][:, 1], self.bounds.swing_lift)
+                x = self._squash(theta[name][..., 0], self.bounds.swing_x)
+                lift = self._squash(theta[name][..., 1], self.bounds.swing_lift)
                 updates[name] = jnp.stack([x, lift], axis=-1)
             elif name == "offsets":
                 updates[name] = self.base.offsets + jnp.concatenate([jnp.zeros(1), theta[name]])
         return self.base._replace(**updates)
 
     def from_params(self, params: GaitParams) -> dict:
-        """The ``theta`` of (the nearest in-bounds point to) ``params``."""
+        """The ``theta`` of (the nearest in-bounds point to) ``params``.
+
+        A shared swing polygon is copied to each leg when the space has per-leg ones.
+
+        Raises:
+          ValueError: per-leg swing polygons in ``params`` for a space with a shared one.
+        """
+        if swing_is_per_leg(self.base):
+            params = per_leg_swing(params)
+        elif swing_is_per_leg(params):
+            raise ValueError("params have one swing polygon per leg but this search space "
+                             f"shares one: optimise {PER_LEG_SWING!r} to search per-leg swings")
         theta = {}
         for name in self.fields:
             if name in SCALAR_FIELDS:
                 theta[name] = self._unsquash(getattr(params, name), getattr(self.bounds, name))
             elif name == "swing_controls":
                 c = np.asarray(params.swing_controls, dtype=float)
-                theta[name] = np.stack([self._unsquash(c[:, 0], self.bounds.swing_x),
-                                        self._unsquash(c[:, 1], self.bounds.swing_lift)], -1)
+                theta[name] = np.stack([self._unsquash(c[..., 0], self.bounds.swing_x),
+                                        self._unsquash(c[..., 1], self.bounds.swing_lift)], -1)
             elif name == "offsets":
                 d = np.asarray(params.offsets, dtype=float) - np.asarray(self.base.offsets)
                 theta[name] = (d[1:] + 0.5) % 1.0 - 0.5

@@ -295,6 +295,58 @@ def test_stance_gains_are_optional_bounded_fields():
         load_optimize_config(None, ["search_space.bounds.stance_damping=[2.0, 1.0]"])
 
 
+def test_per_leg_swing_search_space_round_trips_and_checks_every_leg():
+    from quad_jax.planner import GaitParams, LegGeometry, per_leg_swing
+    from quad_jax.search_space import Bounds, SearchBounds, SearchSpace
+
+    base = GaitParams.create(z_base=0.45)
+    space = SearchSpace(base, LegGeometry(), optimise=("offsets", "per_leg_swing"))
+    assert "per_leg_swing" not in space.fields
+    assert space.base.swing_controls.shape == (4,) + base.swing_controls.shape
+    theta = space.initial_population(jax.random.PRNGKey(0), 3, spread=0.5)
+    assert theta["swing_controls"].shape == (3, 4) + base.swing_controls.shape
+    params = jax.vmap(space.to_params)(theta)
+    assert params.swing_controls.shape == (3, 4) + base.swing_controls.shape
+    legs = np.asarray(params.swing_controls[1])
+    assert not np.allclose(legs[0], legs[1])  # each leg its own polygon
+    # theta -> params -> theta -> params
+    one = jax.tree.map(lambda x: x[1], theta)
+    p1 = space.to_params(one)
+    back = space.from_params(p1)
+    for k in one:
+        np.testing.assert_allclose(np.asarray(back[k]), np.asarray(one[k]), atol=2e-4, err_msg=k)
+    np.testing.assert_allclose(np.asarray(space.to_params(back).swing_controls),
+                               np.asarray(p1.swing_controls), atol=1e-5)
+    # a shared polygon enters as four copies; candidate 0 is the start gait
+    np.testing.assert_allclose(np.asarray(space.from_params(base)["swing_controls"]),
+                               np.asarray(theta["swing_controls"][0]), atol=1e-6)
+    # the workspace check holds for every leg's polygon (the swing bounds of all legs)
+    with pytest.raises(ValueError, match="leave the workspace.*swing x up to 1.90"):
+        SearchSpace(base, LegGeometry(), SearchBounds(swing_x=Bounds(-1.9, 1.9)),
+                    optimise=("per_leg_swing",))
+    with pytest.raises(ValueError, match="one swing polygon per leg.*'per_leg_swing'"):
+        SearchSpace(base, LegGeometry()).from_params(per_leg_swing(base))
+    with pytest.raises(ConfigError, match=r"search_space.optimise.*'per_leg'.*'per_leg_swing'"):
+        load_optimize_config(None, ["search_space.optimise=[per_leg]"])
+
+
+def test_the_highdim_config_optimises_at_least_48_scalars():
+    from jax.flatten_util import ravel_pytree
+
+    path = ROOT / "configs" / "optimize_trot_highdim.yaml"
+    highdim = load_optimize_config(path, []).model_dump()
+    default = load_optimize_config(None, []).model_dump()
+    assert highdim["search_space"]["optimise"] == default["search_space"]["optimise"] + [
+        "offsets", "per_leg_swing"]
+    highdim["search_space"]["optimise"] = default["search_space"]["optimise"]
+    assert highdim == default  # everything else is the default job
+    opt = GaitOptimizer(load_optimize_config(path, []))
+    theta = opt.space.initial_population(jax.random.PRNGKey(0), 2)
+    count = ravel_pytree(jax.tree.map(lambda x: x[0], theta))[0].size
+    assert count == 73 >= 48  # 4 x 8 x 2 swing + 2 + 4 + 3 offsets (the config's header)
+    assert f"total {count}" in " ".join(path.read_text().split())
+
+
 def test_selection_restarts_the_worst_candidates_from_the_best():
     theta = {"a": jnp.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]),
              "b": jnp.array([10.0, 11.0, 12.0, 13.0])}
