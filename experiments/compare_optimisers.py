@@ -36,7 +36,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-GRADIENT_METHODS = ("first_order", "zeroth_order", "hybrid")
+# "optimize": the config's own estimator and settings (the default config: exactly what
+# quad-jax optimize runs); the others override estimator.name.
+GRADIENT_METHODS = ("optimize", "first_order", "zeroth_order", "hybrid")
 ALL_METHODS = GRADIENT_METHODS + ("cmaes", "random", "grid", "default")
 
 
@@ -53,17 +55,21 @@ def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 1
 
     t0 = time.perf_counter()
     cfg = cfg.model_copy(update={"seed": seed})
+    elapsed = []
     if method in GRADIENT_METHODS:
-        est = cfg.estimator.model_copy(update={"name": method})
-        cfg = cfg.model_copy(update={"estimator": est})
-        per_iter = rollouts_per_round(method, cfg, baseline_batch, grid_models or 1)
-        cfg = with_iterations(cfg, max(1, budget // per_iter))
+        if method != "optimize":
+            cfg = cfg.model_copy(update={"estimator": cfg.estimator.model_copy(
+                update={"name": method})})
+        per_iter = GaitOptimizer(cfg).rollouts_per_iteration
+        cfg = with_iterations(cfg, max(1, int(budget // per_iter)))
         opt = GaitOptimizer(cfg)
         state, curve, improvements = opt.init_state(), [], []
+        t_start = time.perf_counter()
         while state.iteration < cfg.optimizer.iterations:
             previous = state.best_value
             state, stats = opt.step(state)
             curve.append((stats["rollouts"], stats["best_value"]))
+            elapsed.append(time.perf_counter() - t_start)
             if state.best_value < previous:
                 improvements.append((state.rollouts, opt.params_of(state.best_theta)))
         best = opt.params_of(state.best_theta)
@@ -81,11 +87,27 @@ def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 1
         else:
             r = baselines.default_gait(opt)
         curve, best, best_value, improvements = r.curve, r.best_params, r.best_value, r.improvements
-        final_population = r.final_population
+        final_population, elapsed = r.final_population, list(r.elapsed)
     improvements = list(improvements) or [(curve[-1][0], best)]  # last entry: the final gait
     return {"opt": opt, "curve": curve, "best": best, "train_value": best_value,
             "improvements": improvements, "final_population": final_population,
-            "wall_s": time.perf_counter() - t0}
+            "wall_s": time.perf_counter() - t0, **compile_excluded(curve, elapsed)}
+
+
+def compile_excluded(curve: list, elapsed: list) -> dict:
+    """Wall seconds at each curve point without the first round's compilation.
+
+    The first round's time minus the median of the later rounds' times is taken as
+    compile time (``compile_s``); ``wall_curve`` is ``[(rollouts, seconds)]`` with it
+    removed, and ``run_s`` the whole run's time without it.
+    """
+    if not elapsed:
+        return {"compile_s": float("nan"), "run_s": float("nan"), "wall_curve": []}
+    rounds = np.diff(np.concatenate([[0.0], elapsed]))
+    compile_s = float(max(rounds[0] - np.median(rounds[1:]), 0.0)) if len(rounds) > 1 else 0.0
+    seconds = np.asarray(elapsed) - compile_s
+    return {"compile_s": compile_s, "run_s": float(seconds[-1]),
+            "wall_curve": [(float(n), float(t)) for (n, _), t in zip(curve, seconds)]}
 
 
 def method_budget(method: str, budget: int, gradient_fraction: float = 1.0) -> int:
@@ -140,8 +162,9 @@ def rollouts_per_round(method: str, cfg, baseline_batch: int, grid_models: int) 
 
     models = cfg.randomization.num_models
     if method in GRADIENT_METHODS:
-        return (cfg.population.size * models
-                * estimators.rollouts_per_estimate(method, cfg.estimator.num_pairs))
+        name = cfg.estimator.name if method == "optimize" else method
+        return int(np.ceil(cfg.population.size * models
+                           * estimators.rollouts_per_estimate(name, cfg.estimator.num_pairs)))
     if method in ("cmaes", "random"):
         return baseline_batch * models
     if method == "grid":
@@ -227,6 +250,8 @@ def summarize(results: dict, budget: int | None = None) -> dict:
             "speed_median": float(np.median([r["held_out"]["mean_forward_velocity"] for r in runs])),
             "cot_median": float(np.median([r["held_out"]["cost_of_transport"] for r in runs])),
             "wall_s_median": float(np.median([r["wall_s"] for r in runs])),
+            "run_s_median": float(np.median([r.get("run_s", np.nan) for r in runs])),
+            "compile_s_median": float(np.median([r.get("compile_s", np.nan) for r in runs])),
             "rollouts_median": float(np.median([r["curve"][-1][0] for r in runs])),
         }
         if half:
@@ -234,6 +259,8 @@ def summarize(results: dict, budget: int | None = None) -> dict:
                 float(np.nanmedian(half)) if np.isfinite(half).any() else float("nan"))
     if "cmaes" in results:
         cma_used = np.median([r["curve"][-1][0] for r in results["cmaes"]])
+        # CMA-ES's whole run without compilation (older results.json: its wall time)
+        cma_run = np.median([r.get("run_s", r["wall_s"]) for r in results["cmaes"]])
         targets = {"": np.median([r["curve"][-1][1] for r in results["cmaes"]]),
                    "_held_out": np.median([r["held_out"]["score"] for r in results["cmaes"]])}
         for method in GRADIENT_METHODS:
@@ -246,7 +273,21 @@ def summarize(results: dict, budget: int | None = None) -> dict:
                 med = float(np.median(needed))
                 table[method][f"rollouts_to_cmaes_final{suffix}"] = med
                 table[method][f"rollouts_ratio_vs_cmaes{suffix}"] = med / cma_used
+                seconds = [_wall_at(r.get("wall_curve") or [], n) for r, n in
+                           zip(results[method], needed)]
+                table[method][f"wall_to_cmaes_final{suffix}"] = float(np.median(seconds))
+                table[method][f"wall_ratio_vs_cmaes{suffix}"] = float(np.median(seconds)) / cma_run
     return table
+
+
+def _wall_at(wall_curve: list, rollouts: float) -> float:
+    """Seconds (compile excluded) at which a run had used ``rollouts`` (inf if never)."""
+    if not np.isfinite(rollouts) or not wall_curve:
+        return float("inf")
+    for n, t in wall_curve:
+        if n >= rollouts - 1e-9:
+            return t
+    return wall_curve[-1][1]  # a final selection's rollouts come after the last round
 
 
 def _first_reaching(curve: list, target: float) -> float:
@@ -300,14 +341,15 @@ def plot(results: dict, path: Path) -> Path:
 def print_table(table: dict) -> None:
     print(f"\n{'method':>12} | {'held-out median':>15} | {'min':>7} | {'max':>7} | "
           f"{'at 1/2':>6} | {'v':>5} | {'CoT':>5} | {'rollouts':>8} | {'to CMA-ES':>9} | "
-          f"{'held-out':>8}")
+          f"{'held-out':>8} | {'wall':>5}")
     fmt = lambda x, spec: "" if x is None else format(x, spec)  # noqa: E731
     for m, row in table.items():
         print(f"{m:>12} | {row['held_out_median']:15.4f} | {row['held_out_min']:7.4f} | "
               f"{row['held_out_max']:7.4f} | {fmt(row.get('held_out_at_half_budget_median'), '6.4f')} | "
               f"{row['speed_median']:5.2f} | {row['cot_median']:5.2f} | "
               f"{row['rollouts_median']:8.0f} | {fmt(row.get('rollouts_ratio_vs_cmaes'), '9.2f')} | "
-              f"{fmt(row.get('rollouts_ratio_vs_cmaes_held_out'), '8.2f')}")
+              f"{fmt(row.get('rollouts_ratio_vs_cmaes_held_out'), '8.2f')} | "
+              f"{fmt(row.get('wall_ratio_vs_cmaes_held_out'), '5.2f')}")
 
 
 def resummarize(out: Path) -> int:
@@ -400,10 +442,13 @@ def main(argv=None) -> int:
             results[method].append({"seed": seed, "curve": r["curve"],
                                     "held_out_curve": held_curve,
                                     "train_value": r["train_value"], "held_out": held,
-                                    "final_selection": selection, "wall_s": r["wall_s"]})
+                                    "final_selection": selection, "wall_s": r["wall_s"],
+                                    "compile_s": r["compile_s"], "run_s": r["run_s"],
+                                    "wall_curve": r["wall_curve"]})
             print(f"seed {seed} {method:>12}: held-out {held['score']:.4f} "
                   f"v={held['mean_forward_velocity']:.3f} CoT={held['cost_of_transport']:.3f} "
-                  f"rollouts={r['curve'][-1][0]} ({r['wall_s']:.0f} s)", flush=True)
+                  f"rollouts={r['curve'][-1][0]:g} ({r['wall_s']:.0f} s, of which "
+                  f"{r['compile_s']:.0f} s compiling)", flush=True)
     table = summarize(results, args.budget)
     print_table(table)
     payload = {"config": cfg.model_dump(), "budget": args.budget,

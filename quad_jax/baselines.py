@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from typing import NamedTuple
 
 import jax
@@ -35,6 +36,7 @@ class BaselineResult(NamedTuple):
     improvements: tuple = ()  # ((rollouts, GaitParams), ...): the best gait each time it changed
     final_population: tuple = ()  # (GaitParams, ...): CMA-ES's last mean and generation,
     # the grid's best points
+    elapsed: tuple = ()  # wall seconds from the start at each curve point (compile included)
 
 
 def _population_loss(opt: GaitOptimizer):
@@ -65,6 +67,7 @@ def cmaes(opt: GaitOptimizer, budget: int, population: int = 16, sigma: float = 
     score = _population_loss(opt)
     per_gen = population * opt.cfg.randomization.num_models
     best_value, best_flat, used, curve, improved = math.inf, flat0, 0, [], []
+    t0, elapsed = time.perf_counter(), []
     for gen in range(max(1, budget // per_gen)):
         k_ask, k_tell = jax.random.split(jax.random.fold_in(key, gen))
         x, state = strategy.ask(k_ask, state, params)
@@ -77,9 +80,10 @@ def cmaes(opt: GaitOptimizer, budget: int, population: int = 16, sigma: float = 
             best_value, best_flat = float(fitness[i]), x[i]
             improved.append((used, opt.params_of(unravel(best_flat))))
         curve.append((used, best_value))
+        elapsed.append(time.perf_counter() - t0)
     final = (state.mean,) + tuple(x)
     return BaselineResult("cmaes", opt.params_of(unravel(best_flat)), best_value, curve, improved,
-                          tuple(opt.params_of(unravel(f)) for f in final))
+                          tuple(opt.params_of(unravel(f)) for f in final), tuple(elapsed))
 
 
 def random_search(opt: GaitOptimizer, budget: int, batch: int = 16, spread: float = 1.5,
@@ -89,6 +93,7 @@ def random_search(opt: GaitOptimizer, budget: int, batch: int = 16, spread: floa
     per_batch = batch * opt.cfg.randomization.num_models
     key = jax.random.PRNGKey(seed)
     best_value, best_theta, used, curve, improved = math.inf, None, 0, [], []
+    t0, elapsed = time.perf_counter(), []
     for i in range(max(1, budget // per_batch)):
         # Candidate 0 of each draw is the start gait itself: keep it in the first batch only.
         pop = opt.space.initial_population(jax.random.fold_in(key, i), batch + 1, spread)
@@ -101,7 +106,9 @@ def random_search(opt: GaitOptimizer, budget: int, batch: int = 16, spread: floa
             best_value, best_theta = float(values[j]), jax.tree.map(lambda x: x[j], pop)
             improved.append((used, opt.params_of(best_theta)))
         curve.append((used, best_value))
-    return BaselineResult("random", opt.params_of(best_theta), best_value, curve, improved)
+        elapsed.append(time.perf_counter() - t0)
+    return BaselineResult("random", opt.params_of(best_theta), best_value, curve, improved,
+                          elapsed=tuple(elapsed))
 
 
 def grid_points(opt: GaitOptimizer, per_axis: int) -> list:
