@@ -288,9 +288,13 @@ def _parse_override(item: str):
 
 def apply_overrides(data: dict, overrides) -> dict:
     """Apply ``key.sub=value`` strings (values parsed as YAML) to a config dict."""
+    return set_values(data, (_parse_override(item) for item in overrides or ()))
+
+
+def set_values(data: dict, items) -> dict:
+    """A copy of a config dict with ``(["key", "sub"], value)`` items set (sections created)."""
     data = dict(data)
-    for item in overrides or ():
-        path, value = _parse_override(item)
+    for path, value in items:
         node = data
         for part in path[:-1]:
             child = node.get(part)
@@ -304,19 +308,53 @@ def apply_overrides(data: dict, overrides) -> dict:
     return data
 
 
-def load_optimize_config(path=None, overrides=(), robot: str | None = None) -> OptimizeConfig:
+QUICK_OVERRIDES = {
+    "optimizer.iterations": 4,
+    "checkpoint_every": 2,
+    "population.size": 4,
+    "population.islands": 1,
+    "randomization.num_models": 1,
+    "randomization.push": None,
+    "sim.duration": 1.5,
+    "sim.warmup": 0.5,
+    "evaluation.num_rollouts": 4,
+    "evaluation.seconds": 1.5,
+    "evaluation.push.start": [0.6, 1.0],
+    "evaluation.selection_models": 1,
+    "evaluation.selection_archive": 1,
+    "evaluation.selection_seconds": 1.5,
+    "output.video": False,
+}
+"""The config overrides of ``quad-jax optimize --quick``: a smoke run of the whole pipeline
+(training, selection, verification, native cross-check, plots; no video) with 4 iterations
+of 4 candidates on 1.5 s rollouts without training pushes, and a selection and verification
+of a few 1.5 s rollouts. They apply on top of the config file and below ``--set``, and
+keep everything else (robot, estimator, objective), so a config is smoke-tested as it is."""
+
+
+def apply_quick(data: dict) -> dict:
+    """A copy of a config dict with :data:`QUICK_OVERRIDES` set."""
+    return set_values(data, ((key.split("."), value) for key, value in QUICK_OVERRIDES.items()))
+
+
+def load_optimize_config(path=None, overrides=(), robot: str | None = None,
+                         quick: bool = False) -> OptimizeConfig:
     """Load (or default), apply overrides and validate an optimiser config.
 
     Args:
       path: YAML file, or None for the built-in default.
       overrides: ``["optimizer.iterations=10", ...]``.
       robot: shortcut for ``--set robot=...``.
+      quick: apply :data:`QUICK_OVERRIDES` first (``overrides`` and ``robot`` still win).
 
     Raises:
       ConfigError: naming the file, field, value and what is allowed.
     """
     data = read_yaml(path) if path is not None else {}
     source = repr(str(path)) if path is not None else "(built-in default)"
+    if quick:
+        data = apply_quick(data)
+        source += " with --quick"
     if robot is not None:
         overrides = list(overrides) + [f"robot={robot}"]
     data = apply_overrides(data, overrides)
