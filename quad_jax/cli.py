@@ -8,7 +8,9 @@ matplotlib, MuJoCo) inside themselves so that ``quad-jax --help`` stays fast.
 
 Exit codes: 0 success; 1 a run that finished without a usable result, or an
 internal error; 2 bad input (a usage, config, robot, checkpoint or output-folder
-error); 130 interrupted. Every failure is one line on stderr, never a traceback
+error); 128 + signal for a run stopped by a signal (130 Ctrl-C / SIGINT, 143 SIGTERM;
+``optimize`` then writes its checkpoint, best gait and an "interrupted" summary first).
+Every failure is one line on stderr, never a traceback
 (``QUAD_JAX_DEBUG=1`` shows the traceback of an internal error).
 """
 
@@ -18,7 +20,7 @@ import argparse
 import os
 import sys
 
-from quad_jax.errors import ConfigError, RunFailed
+from quad_jax.errors import ConfigError, RunFailed, RunInterrupted
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -141,10 +143,15 @@ def _add_optimize_parser(subparsers) -> argparse.ArgumentParser:
                              "(repeatable; values are YAML)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --out from its checkpoint.npz (same config "
-                             "required)")
+                             "options required), e.g. one stopped by Ctrl-C or SIGTERM")
     parser.add_argument("--force", action="store_true",
                         help="overwrite a run already in --out (without it, a folder that "
                              "holds a run is refused)")
+    parser.add_argument("--quick", action="store_true",
+                        help="a smoke run of the whole pipeline in about a minute on a CPU "
+                             "(4 iterations of 4 candidates, short rollouts, a small selection "
+                             "and verification, no video; QUICK_OVERRIDES in "
+                             "quad_jax/optimize_config.py); --set still overrides it")
     parser.add_argument("--devices", default=None, metavar="N",
                         help="CPU devices to split the population over (XLA host devices): "
                              "'auto' = one per CPU core (default: the config's 'devices', "
@@ -179,7 +186,7 @@ def _cmd_optimize(args) -> int:
     # The config is read before JAX's backend starts: its 'devices' sets the device count
     # (one per core by default). Once the backend runs (a second call in one process),
     # the count is what it is, and run_optimization refuses a config that asks otherwise.
-    cfg = load_optimize_config(args.config, args.set, robot=args.robot)
+    cfg = load_optimize_config(args.config, args.set, robot=args.robot, quick=args.quick)
     requested = _requested_devices(args.devices, cfg.devices)
     if not _jax_backend_started():
         _request_host_devices(requested or os.cpu_count() or 1)
@@ -188,7 +195,8 @@ def _cmd_optimize(args) -> int:
     from quad_jax.job import run_optimization
 
     enable_compilation_cache()
-    run_optimization(cfg, args.out, resume=args.resume, force=args.force, progress=True)
+    run_optimization(cfg, args.out, resume=args.resume, force=args.force, progress=True,
+                     quick=args.quick)
     return EXIT_OK
 
 
@@ -249,6 +257,9 @@ def _run_handler(args) -> int:
     prefix = f"quad-jax {args.command}: error:"
     try:
         return int(args.func(args) or EXIT_OK)
+    except RunInterrupted as err:  # a clean stop: the message says what was written
+        print(f"quad-jax {args.command}: {_one_line(err)}", file=sys.stderr)
+        return err.exit_code
     except KeyboardInterrupt:
         print(f"quad-jax {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

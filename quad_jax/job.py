@@ -16,9 +16,11 @@ from __future__ import annotations
 import csv
 import io
 import math
+import signal
 import time
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -37,6 +39,7 @@ from quad_jax.optimize import (CHECKPOINT_NAME, GaitOptimizer, build_simulator,
 from quad_jax.optimize_config import SELECTION_METRICS, OptimizeConfig, dump_config
 from quad_jax.errors import ConfigError, RunFailed
 from quad_jax.planner import GaitParams
+from quad_jax.stop import StopGuard
 
 
 
@@ -140,19 +143,102 @@ def selection_scores(opt: GaitOptimizer, gaits: GaitParams, num_models: int, see
     return (scores, np.asarray(costs, dtype=float)) if with_objective else scores
 
 
+def selection_candidates(opt: GaitOptimizer, state, count: int | None = None) -> dict:
+    """The candidates of the final selection, stacked.
+
+    Args:
+      opt, state: the optimiser and its final state.
+      count: None: the final population and then the archive (best training value
+        first), :meth:`GaitOptimizer.candidates`; a number: the first ``count`` of the
+        archive's filled slots (best training value first), then the final population
+        (whose candidates have no training value since their last update), then the
+        archive's empty slots.
+    """
+    if count is None:
+        return opt.candidates(state)
+    values = np.asarray(state.archive_value)
+    order = np.argsort(values, kind="stable")
+    filled, empty = order[np.isfinite(values[order])], order[~np.isfinite(values[order])]
+
+    def stack(a, p):
+        a = np.asarray(a)
+        return jnp.concatenate([jnp.asarray(a[filled]), jnp.asarray(p), jnp.asarray(a[empty])],
+                               0)[:count]
+
+    return jax.tree.map(stack, state.archive_theta, state.theta)
+
+
 def select_best(opt: GaitOptimizer, state, num_models: int, seed: int,
-                seconds: float | None = None):
+                seconds: float | None = None, count: int | None = None):
     """Re-score the final population and the archive (see :func:`selection_scores`).
+
+    Args:
+      count: score only these many candidates (see :func:`selection_candidates`).
 
     Returns:
       ``(best GaitParams, scores of every candidate, index of the best, objective of
       every candidate)``.
     """
-    candidates = opt.candidates(state)
+    candidates = selection_candidates(opt, state, count)
     scores, objectives = selection_scores(opt, jax.vmap(opt.space.to_params)(candidates),
                                           num_models, seed, seconds, with_objective=True)
     i = int(np.argmin(scores))
     return opt.params_of(jax.tree.map(lambda x: x[i], candidates)), scores, i, objectives
+
+
+SELECTION_SHARE = 1.0
+"""The final selection simulates at most this share of the rollout-seconds (rollouts x
+simulated seconds) that the run's training iterations simulated. A training rollout costs
+at least a selection rollout (it is differentiated, or one of an estimate's ES rollouts),
+so the selection takes at most about as long as the iterations (plus its compilation).
+The default jobs fit: planar, 40 x 16 training rollouts of 3 s (1920 rollout-s) against
+17 x 8 selection rollouts of 5 s (680); go1, 1920 against 24 x 16 of 5 s (1920). The
+verification (``evaluation.num_rollouts`` for the chosen and for the initial gait) is the
+run's claim and is never reduced; it is counted in no budget (``--quick`` shrinks it)."""
+
+
+class SelectionPlan(NamedTuple):
+    """What the final selection scores (see :func:`plan_selection`)."""
+
+    candidates: int  # candidates scored (1: none scored, the best training candidate wins)
+    models: int  # held-out models per candidate
+    seconds: float  # length of a selection rollout, s
+    rollouts: int  # selection rollouts (0 when one candidate is left)
+    reduced: str | None  # what SELECTION_SHARE reduced, None when nothing
+
+    @property
+    def count(self) -> int | None:
+        """``count`` of :func:`select_best`: None when the selection was not reduced."""
+        return None if self.reduced is None else self.candidates
+
+
+def plan_selection(cfg: OptimizeConfig, training_rollouts: int) -> SelectionPlan:
+    """The final selection that fits :data:`SELECTION_SHARE` of the training rollouts.
+
+    The configured selection (``population.size + evaluation.selection_archive``
+    candidates on ``evaluation.selection_models`` models) is kept when it fits; else
+    the models are reduced to what fits every candidate, and when not even one model
+    per candidate fits, the candidates to the best by training value (see
+    :func:`selection_candidates`) on one model; one candidate left is chosen unscored.
+
+    Args:
+      cfg: the run's config.
+      training_rollouts: rollouts the training iterations simulated (``state.rollouts``).
+    """
+    ev = cfg.evaluation
+    seconds = ev.selection_seconds or cfg.sim.duration
+    n, m = cfg.population.size + ev.selection_archive, ev.selection_models
+    allowed = int(SELECTION_SHARE * training_rollouts * cfg.sim.duration / seconds + 1e-9)
+    if n * m <= allowed:
+        return SelectionPlan(n, m, seconds, n * m, None)
+    if n <= allowed:
+        models = allowed // n
+        return SelectionPlan(n, models, seconds, n * models,
+                             f"models {m} -> {models} (of {n} candidates)")
+    k = max(1, allowed)
+    rollouts = k if k > 1 else 0
+    return SelectionPlan(k, 1, seconds, rollouts,
+                         f"candidates {n} -> {k} (best training values first), models {m} -> 1")
 
 
 def verify_gaits(cfg: OptimizeConfig, opt: GaitOptimizer, gaits: dict) -> tuple:
@@ -272,15 +358,17 @@ def build_optimizer(cfg: OptimizeConfig, robot=None) -> GaitOptimizer:
     return opt
 
 
-def _optimise(opt: GaitOptimizer, ckpt: Path, start, progress: bool):
-    """The optimisation loop with a progress bar; returns ``(state, history)``."""
+def _optimise(opt: GaitOptimizer, ckpt: Path, start, progress: bool, stop=None):
+    """The optimisation loop with a progress bar; returns ``(state, history)``.
+
+    ``stop`` is :meth:`GaitOptimizer.run`'s (called after every iteration)."""
     cfg = opt.cfg
     say(progress, f"[optimize] robot {cfg.robot}, target {cfg.objective.target_speed} m/s, "
                    f"estimator {cfg.estimator.name}, population {cfg.population.size}, "
                    f"{cfg.optimizer.iterations} iterations, {opt.rollouts_per_iteration} "
                    f"rollouts/iteration of {cfg.sim.duration:g} s on {cfg.devices} device(s)"
                    + (" (population sharded)" if opt.mesh is not None else ""))
-    if start is not None:
+    if start is not None and start[0].iteration > 0:
         say(progress, f"[optimize] resuming from {ckpt} at iteration {start[0].iteration}")
     say(progress, "[optimize] compiling the training step and running the first iteration "
                    "(about a minute on a laptop CPU, seconds when the compilation cache has it)...")
@@ -301,10 +389,11 @@ def _optimise(opt: GaitOptimizer, ckpt: Path, start, progress: bool):
                         cot=f"{stats['cot']:.2f}", falls=f"{stats['falls']:.2f}",
                         rollouts_s=f"{rate:.1f}")
 
-    state, history = opt.run(checkpoint_path=ckpt, progress=on_iteration, start=start)
-    if last["bar"] is not None:
-        last["bar"].close()
-    return state, history
+    try:
+        return opt.run(checkpoint_path=ckpt, progress=on_iteration, start=start, stop=stop)
+    finally:
+        if last["bar"] is not None:
+            last["bar"].close()
 
 
 def _write_outputs(cfg, opt, history, best, out_dir: Path, sim_eval, progress: bool) -> dict:
@@ -332,8 +421,17 @@ def _is_finite_result(evaluation: dict) -> bool:
                for k in keys)
 
 
+class _RunInfo(NamedTuple):
+    """What the stop writers of one run share."""
+
+    out_dir: Path
+    quick: bool
+    t_start: float
+
+
 def run_optimization(cfg: OptimizeConfig, out_dir, resume: bool = False, progress: bool = True,
-                     robot=None, force: bool = False) -> dict:
+                     robot=None, force: bool = False, quick: bool = False,
+                     stop_on_signals: bool = True) -> dict:
     """Optimise, select, verify and write the results folder; returns the summary dict.
 
     Nothing is written before the config, the robot, the output folder and (with
@@ -346,40 +444,88 @@ def run_optimization(cfg: OptimizeConfig, out_dir, resume: bool = False, progres
       progress: print progress and a progress bar.
       robot: a loaded robot instead of ``cfg.robot``.
       force: overwrite a run already in ``out_dir``.
+      quick: the config is a smoke run (``--quick``): say so, and mark summary.json.
+      stop_on_signals: while the job runs, SIGINT and SIGTERM stop it cleanly
+        (:mod:`quad_jax.stop`): the checkpoint, history, best training gait and an
+        ``"interrupted"`` summary are written and :class:`RunInterrupted` is raised, or,
+        when the current computation does not end within ``STOP_GRACE_S`` (or on a
+        second signal), the last iteration's outputs are written and the process exits
+        with ``128 + signal``. The previous handlers are restored on return.
 
     Raises:
       ConfigError: bad config, robot, folder or checkpoint (nothing written).
       RunFailed: the chosen gait's verification is not finite (summary.json says so).
+      RunInterrupted: stopped by a signal (see ``stop_on_signals``).
     """
     if str(out_dir).strip() == "":
         raise ConfigError("--out must name a folder, got an empty path")
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(f"--out {str(out_dir)!r} is a file, not a folder")
-    t_start = time.perf_counter()
+    info = _RunInfo(out_dir, quick, time.perf_counter())
     cfg = with_device_count(cfg)
     check_run_folder(out_dir, resume, force)
     opt = build_optimizer(cfg, robot)
     check_optimizer_memory(opt)
     ckpt = out_dir / CHECKPOINT_NAME
-    start = opt.load_checkpoint(ckpt) if resume else None
+    start = opt.load_checkpoint(ckpt) if resume else (opt.init_state(), [])
     prepare_output_dir(out_dir)
     if force and not resume:
         _clear_previous_run(out_dir)
     dump_config(cfg, out_dir / "config.yaml")
-    state, history = _optimise(opt, ckpt, start, progress)
+    if quick:
+        say(progress, "[optimize] --quick: a smoke run of the pipeline (few iterations, small "
+                       "population, short rollouts); its gait is not a result")
+    with StopGuard("quad-jax optimize", enabled=stop_on_signals) as guard:
+        best_cache = {}
+
+        def after_iteration(state, history) -> bool:
+            guard.commit(_stop_writer(info, opt, state, history,
+                                      _best_training(opt, state, best_cache), "training"))
+            return guard.requested
+
+        after_iteration(*start)
+        state, history = _optimise(opt, ckpt, start, progress, after_iteration)
+        guard.check()
+        return _finish(info, opt, state, history, guard, progress)
+
+
+def _best_training(opt: GaitOptimizer, state, cache: dict):
+    """Host copy of the best training candidate's gait (None before any iteration);
+    ``cache`` keeps it while the best value does not change."""
+    if state.iteration == 0 or not math.isfinite(state.best_value):
+        return None
+    if cache.get("value") != state.best_value:
+        cache.update(value=state.best_value,
+                     params=jax.tree.map(np.asarray, opt.params_of(state.best_theta)))
+    return cache["params"]
+
+
+def _finish(info: _RunInfo, opt: GaitOptimizer, state, history, guard, progress: bool) -> dict:
+    """Final selection, verification, best gait, plots and summary of a finished loop."""
+    cfg, out_dir = opt.cfg, info.out_dir
+    best_training = _best_training(opt, state, {})
+    guard.commit(_stop_writer(info, opt, state, history, best_training, "selection"))
     files = write_history(history, out_dir)
+    plan = plan_selection(cfg, state.rollouts)
+
+    def stage(name: str) -> None:
+        guard.commit(_stop_writer(info, opt, state, history, best_training, name))
+        guard.check()
+
     best, index, objectives, verification, sim_eval, native = _select_and_verify(
-        cfg, opt, state, progress)
+        cfg, opt, state, plan, progress, stage)
     finite = _is_finite_result(verification["best"])
-    if finite:
-        files["best_gait"] = str(gait_config.write_gait_file(
-            out_dir / "best_gait.yaml", best, swing="bezier",
-            leg=gait_config.LegConfig(l1=opt.sim.robot.spec.l1, l2=opt.sim.robot.spec.l2),
-            robot=opt.sim.robot.spec.name, commanded_speed=cfg.objective.target_speed))
-        files.update(_write_outputs(cfg, opt, history, best, out_dir, sim_eval, progress))
     summary = _summary(cfg, state, history, verification, objectives, index, best, native,
-                       files, time.perf_counter() - t_start, finite)
+                       plan, info.quick, finite)
+    if finite:
+        best_np = jax.tree.map(np.asarray, best)
+        guard.commit(_stop_writer(info, opt, state, history, best_np, "plots", summary))
+        files["best_gait"] = str(_write_best_gait(out_dir, opt, best_np))
+        files.update(_write_outputs(cfg, opt, history, best, out_dir, sim_eval, progress))
+        guard.check()
+    guard.commit(None)
+    summary.update(wall_time_s=time.perf_counter() - info.t_start, files=files)
     write_json(out_dir / "summary.json", summary)
     if not finite:
         raise RunFailed(f"the chosen gait's verification is not finite (objective "
@@ -389,21 +535,103 @@ def run_optimization(cfg: OptimizeConfig, out_dir, resume: bool = False, progres
     return summary
 
 
-def _select_and_verify(cfg, opt, state, progress: bool):
-    """Final selection on held-out models, verification with pushes, native cross-check."""
+def _write_best_gait(out_dir: Path, opt: GaitOptimizer, params) -> Path:
+    spec = opt.sim.robot.spec
+    return gait_config.write_gait_file(
+        out_dir / "best_gait.yaml", params, swing="bezier",
+        leg=gait_config.LegConfig(l1=spec.l1, l2=spec.l2), robot=spec.name,
+        commanded_speed=opt.cfg.objective.target_speed)
+
+
+def _stop_writer(info: _RunInfo, opt: GaitOptimizer, state, history, best, stage: str,
+                 summary: dict | None = None):
+    """What a stop at ``stage`` writes (a :data:`quad_jax.stop.Writer`).
+
+    The writer saves the checkpoint of ``state`` (``--resume`` continues from it), the
+    history, ``best`` as best_gait.yaml (skipped while None) and summary.json with status
+    ``"interrupted"``: ``summary`` (the finished run's, at stage ``"plots"``) or, before
+    that, what training did (no selection or verification numbers). It uses host copies
+    taken now, so the stop watcher can call it while the main thread computes.
+
+    Args:
+      stage: ``"training"``, ``"selection"``, ``"verification"``, ``"native"`` or
+        ``"plots"``: what the run was doing.
+    """
+    state, history = jax.device_get(state), list(history)
+    total = opt.cfg.optimizer.iterations
+
+    def write(signum: int) -> str:
+        files = {"checkpoint": str(opt.save_checkpoint(info.out_dir / CHECKPOINT_NAME,
+                                                       state, history))}
+        files.update({k: f for k, f in write_history(history, info.out_dir).items()
+                      if Path(f).exists()})  # no history.csv before the first iteration
+        if best is not None:
+            files["best_gait"] = str(_write_best_gait(info.out_dir, opt, best))
+        name = signal.Signals(signum).name
+        out = dict(summary) if summary is not None else _training_summary(opt.cfg, state,
+                                                                          history, best)
+        out.update(status="interrupted", interrupted={
+            "signal": name, "stage": stage,
+            "resume": f"quad-jax optimize --resume --out {info.out_dir} (same config options)"},
+            quick=info.quick, wall_time_s=time.perf_counter() - info.t_start, files=files)
+        write_json(info.out_dir / "summary.json", out)
+        where = (f"after {state.iteration}/{total} iterations" if stage == "training"
+                 else f"during the final {stage}")
+        wrote = ", ".join(Path(f).name for f in (*files.values(), "summary.json"))
+        return (f"interrupted by {name} {where}; wrote {wrote} in {info.out_dir}; "
+                "continue with --resume")
+
+    return write
+
+
+def _training_summary(cfg: OptimizeConfig, state, history, best) -> dict:
+    """The summary of a run stopped before its verification: what training did."""
+    first = history[0] if history else {}
+    return {
+        "status": "interrupted",
+        "robot": cfg.robot,
+        "commanded_speed": cfg.objective.target_speed,
+        "estimator": cfg.estimator.name,
+        "iterations": int(state.iteration),
+        "iterations_planned": cfg.optimizer.iterations,
+        "rollouts": int(state.rollouts),
+        "objectives": {"first_iteration_best": first.get("pop_min"),
+                       "best_training": float(state.best_value)},
+        # the best training candidate: no held-out selection or verification ran
+        "best_gait": gait_config.gait_config_from_params(best, "bezier").model_dump()
+        if best is not None else None,
+        "devices": [str(d) for d in jax.devices()],
+        "units": SUMMARY_UNITS,
+    }
+
+
+def _select_and_verify(cfg, opt, state, plan: SelectionPlan, progress: bool, stage):
+    """Final selection on held-out models, verification with pushes, native cross-check.
+
+    ``stage(name)`` is called before each phase (it commits that phase's stop outputs
+    and stops there if a signal has arrived).
+    """
     ev = cfg.evaluation
-    n_candidates = cfg.population.size + ev.selection_archive
-    say(progress, f"[optimize] selecting the best of {n_candidates} candidates on "
-                   f"{ev.selection_models} held-out models"
-                   + (f" ({ev.selection_seconds:g} s rollouts)..." if ev.selection_seconds
-                      else "..."))
-    best, _, index, objectives = select_best(opt, state, ev.selection_models, ev.seed + 1,
-                                             ev.selection_seconds)
+    stage("selection")
+    if plan.reduced is not None:
+        say(progress, f"[optimize] final selection reduced to {plan.rollouts} rollouts, "
+                       f"within the {state.rollouts * cfg.sim.duration:g} rollout-s of training "
+                       f"(SELECTION_SHARE {SELECTION_SHARE:g}): {plan.reduced}")
+    if plan.candidates > 1:
+        say(progress, f"[optimize] selecting the best of {plan.candidates} candidates on "
+                       f"{plan.models} held-out models ({plan.seconds:g} s rollouts)...")
+        best, _, index, objectives = select_best(opt, state, plan.models, ev.seed + 1,
+                                                 ev.selection_seconds, plan.count)
+    else:
+        say(progress, "[optimize] the best training candidate is chosen without a selection")
+        best, index, objectives = opt.params_of(state.best_theta), 0, None
+    stage("verification")
     say(progress, f"[optimize] verifying on {ev.num_rollouts} unseen randomised "
                    f"rollouts of {ev.seconds:g} s with pushes...")
     verification, sim_eval = verify_gaits(cfg, opt, {"initial": opt.start_gait, "best": best})
     native = None
     if ev.native and _is_finite_result(verification["best"]):
+        stage("native")
         say(progress, "[optimize] cross-checking the best gait in native MuJoCo...")
         native = native_agreement(sim_eval, best)
     return best, index, objectives, verification, sim_eval, native
@@ -426,15 +654,18 @@ SUMMARY_UNITS = {
     **{f"initial_gait_evaluation.{k}": u for k, u in _EVALUATION_UNITS.items()},
     "mjx_vs_native.*_velocity": "m/s", "mjx_vs_native.velocity_diff": "m/s",
     "mjx_vs_native.base_pos_max": "m", "mjx_vs_native.seconds": "s",
-    "best_gait": "see best_gait.yaml",
+    "best_gait": "see best_gait.yaml", "iterations_planned": "count",
+    "selection.seconds": "s", "selection.training_rollout_seconds": "s (rollouts x seconds)",
 }
 
 
-def _summary(cfg, state, history, verification, objectives, index, best, native, files,
-             wall_time: float, finite: bool) -> dict:
+def _summary(cfg, state, history, verification, objectives, index, best, native,
+             plan: SelectionPlan, quick: bool, finite: bool) -> dict:
+    """The finished run's summary (``wall_time_s`` and ``files`` are added when written)."""
     first = history[0] if history else {}
     return {
         "status": "ok" if finite else "failed: the chosen gait's verification is not finite",
+        "quick": quick,
         "robot": cfg.robot,
         "commanded_speed": cfg.objective.target_speed,
         "estimator": cfg.estimator.name,
@@ -443,20 +674,21 @@ def _summary(cfg, state, history, verification, objectives, index, best, native,
         "objectives": {  # the objective (lower is better) at each stage of the run
             "first_iteration_best": first.get("pop_min"),  # training models, iteration 1
             "best_training": state.best_value,  # lowest training value of any iteration
-            "selected_on_held_out": float(objectives[index]),  # final selection models
+            # final selection models (null: one candidate, chosen without a selection)
+            "selected_on_held_out": None if objectives is None else float(objectives[index]),
             "verification": verification["best"]["objective"],  # unseen models, pushes
             "initial_gait_verification": verification["initial"]["objective"],
         },
         "selection_metric": cfg.evaluation.selection_metric,
         "selected_candidate": index,
+        "selection": {**plan._asdict(), "share_of_training": SELECTION_SHARE,
+                      "training_rollout_seconds": state.rollouts * cfg.sim.duration},
         "best_gait": gait_config.gait_config_from_params(best, "bezier").model_dump()
         if finite else None,
         "evaluation": verification["best"],
         "initial_gait_evaluation": verification["initial"],
         "mjx_vs_native": native,
-        "wall_time_s": wall_time,
         "devices": [str(d) for d in jax.devices()],
-        "files": files,
         "units": SUMMARY_UNITS,
     }
 

@@ -421,7 +421,7 @@ class GaitOptimizer:
 
     # ------------------------------------------------------------------ run
     def run(self, checkpoint_path=None, resume: bool = False, progress=None,
-            max_iterations: int | None = None, start=None):
+            max_iterations: int | None = None, start=None, stop=None):
         """Optimise; returns ``(state, history)``.
 
         Args:
@@ -433,6 +433,8 @@ class GaitOptimizer:
             interrupted runs); default ``optimizer.iterations``.
           start: ``(state, history)`` to continue from, e.g. a loaded checkpoint
             (instead of ``resume``).
+          stop: callable ``(state, history) -> bool`` called after every iteration,
+            before that iteration's checkpoint; True ends the run there (unsaved).
         """
         if resume:
             if checkpoint_path is None:
@@ -448,6 +450,8 @@ class GaitOptimizer:
             history.append(stats)
             if progress is not None:
                 progress(stats, stats["elapsed_s"])
+            if stop is not None and stop(state, history):
+                break
             due = state.iteration % self.cfg.checkpoint_every == 0 or state.iteration == total
             if checkpoint_path is not None and due:
                 self.save_checkpoint(checkpoint_path, state, history)
