@@ -11,6 +11,8 @@ sim:
   warmup: 1.0            # s excluded from the speed/energy metrics (start-up transient)
   control_decimation: 1  # PD at the physics rate (250 Hz)
   truncation_window: null
+  window_steps: 125      # gradients through one 0.5 s window per rollout, re-run from a
+  window_count: 1        # tape-free pass's saved state (null: through the whole rollout)
   gravity_feedforward: true  # PD + J^T (weight share) on stance legs; false = pure PD
   remat: physics         # recompute each physics step in the backward pass (faster on CPU); control | null
 

@@ -15,6 +15,8 @@ sim:
   warmup: 1.0            # s excluded from the speed/energy metrics (start-up transient)
   control_decimation: 1  # PD at the physics rate (250 Hz)
   truncation_window: null
+  window_steps: null     # go1: gradients through the whole rollout (as measured)
+  window_count: 1
   gravity_feedforward: true  # PD + J^T (weight share) on stance legs; false = pure PD
   remat: physics         # recompute each physics step in the backward pass (faster on CPU); control | null
 

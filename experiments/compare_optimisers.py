@@ -400,7 +400,7 @@ def main(argv=None) -> int:
     enable_compilation_cache()
     overrides = list(args.set)
     if args.quick:
-        overrides += ["sim.duration=0.4", "sim.warmup=0.1", "population.size=2",
+        overrides += ["sim.duration=0.4", "sim.warmup=0.1", "sim.window_steps=25", "population.size=2",
                       "randomization.num_models=1", "estimator.num_pairs=1",
                       "randomization.push=null", "evaluation.push.start=[0.2, 0.3]"]
         args.seeds, args.budget, args.held_out_models, args.baseline_batch = 1, 20, 1, 4

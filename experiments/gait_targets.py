@@ -173,7 +173,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.quick:
         args.set = list(args.set) + [
-            "sim.duration=0.4", "sim.warmup=0.1", "population.size=2",
+            "sim.duration=0.4", "sim.warmup=0.1", "sim.window_steps=25", "population.size=2",
             "randomization.num_models=1", "estimator.name=zeroth_order", "estimator.num_pairs=1",
             "optimizer.iterations=2", "evaluation.num_rollouts=2", "evaluation.seconds=0.6",
             "evaluation.selection_models=1", "evaluation.selection_seconds=0.6",

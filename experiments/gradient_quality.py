@@ -20,9 +20,14 @@ Per variant the script reports:
   without gradient (medians of repeated batched calls, compile excluded), and ``charged_rollouts``: the
   rollouts the optimiser charges for it.
 
-Variants: full backpropagation (float32 and float64), truncated backpropagation, and
+With ``--terms N``, each weighted cost term's gradient (full backpropagation, ``N``
+samples) is compared with that term's part of the reference: where the bias comes from.
+
+Variants: full backpropagation (float32 and float64), truncated backpropagation,
 cycle windows (``sim.window_steps`` x ``sim.window_count``: a tape-free forward pass,
-then backpropagation through a few windows from its saved states).
+then backpropagation through a few windows from its saved states), and backward-only
+contact smoothing (exact forward physics, the gradient of softer contacts:
+``SimConfig.backward_contact_timeconst`` / ``backward_contact_margin``).
 
 Writes ``DIR/results.json`` and ``DIR/gradient_quality.png``.
 
@@ -56,9 +61,25 @@ VARIANTS = {
     "windows_50x2": {"window_steps": 50, "window_count": 2},
     "windows_125x1": {"window_steps": 125, "window_count": 1},
     "windows_125x2": {"window_steps": 125, "window_count": 2},
+    "soft_backward_0.05": {"backward_contact_timeconst": 0.05},
+    "soft_backward_0.1_margin": {"backward_contact_timeconst": 0.1,
+                                 "backward_contact_margin": 0.01},
 }
-QUICK_VARIANTS = ("full", "truncated_125", "windows_25x4", "windows_125x1")
-QUICK_OVERRIDES = ["sim.duration=1.5", "sim.warmup=0.5", "randomization.push=null"]
+QUICK_VARIANTS = ("full", "windows_25x4")
+QUICK_OVERRIDES = ["sim.duration=0.4", "sim.warmup=0.0", "randomization.push=null",
+                   "evaluation.push.start=[0.2, 0.3]"]
+
+
+def coordinate_names(theta) -> list:
+    """Names of the flattened ``theta``'s coordinates (``swing_controls[3]`` etc.)."""
+    from jax.flatten_util import ravel_pytree
+
+    names = []
+    for key in sorted(theta):  # ravel_pytree flattens a dict in sorted key order
+        size = int(np.size(theta[key]))
+        names += [key] if size == 1 else [f"{key}[{i}]" for i in range(size)]
+    assert len(names) == ravel_pytree(theta)[0].shape[0]
+    return names
 
 
 def cosine(a, b) -> float:
@@ -92,22 +113,53 @@ def draws(theta, key, count: int):
 
 
 def reference_gradient(loss, theta, sigma: float, pairs: int, key, chunk: int = 64):
-    """Antithetic estimate with one model and push per pair: ``(grad, halves, stderr, s)``."""
+    """Antithetic estimate with one model and push per pair.
+
+    Returns:
+      ``(grad, (half_a, half_b), stderr, term_grads, seconds)``: the estimate, those of
+      the two halves of the pairs, its per-coordinate standard error, the estimate of
+      each weighted cost term's part (they sum to ``grad``) and the wall time.
+    """
     import jax
     from jax.flatten_util import ravel_pytree
 
     flat, unravel = ravel_pytree(theta)
     eps, keys = draws(theta, key, pairs)
-    value = jax.jit(jax.vmap(lambda e, k: loss(unravel(flat + sigma * e), k)[0]))
-    samples, t0 = [], time.perf_counter()
+
+    def value_and_terms(e, k):
+        value, (terms, _) = loss(unravel(flat + sigma * e), k)
+        return value, terms
+
+    evaluate = jax.jit(jax.vmap(value_and_terms))
+    samples, term_samples, t0 = [], {}, time.perf_counter()
     for i in range(0, pairs, chunk):
         e, k = eps[i:i + chunk], keys[i:i + chunk]
-        diff = (np.asarray(value(e, k)) - np.asarray(value(-e, k))) / (2.0 * sigma)
-        samples.append(diff[:, None] * np.asarray(e))
+        (v_plus, t_plus), (v_minus, t_minus) = evaluate(e, k), evaluate(-e, k)
+        e = np.asarray(e)
+        samples.append(((np.asarray(v_plus) - np.asarray(v_minus)) / (2 * sigma))[:, None] * e)
+        for name in t_plus:
+            diff = (np.asarray(t_plus[name]) - np.asarray(t_minus[name])) / (2 * sigma)
+            term_samples.setdefault(name, []).append(diff[:, None] * e)
     samples = np.concatenate(samples)
+    terms = {k: np.concatenate(v).mean(0) for k, v in term_samples.items()}
     half = pairs // 2
     return (samples.mean(0), (samples[:half].mean(0), samples[half:].mean(0)),
-            samples.std(0) / np.sqrt(pairs), time.perf_counter() - t0)
+            samples.std(0) / np.sqrt(pairs), terms, time.perf_counter() - t0)
+
+
+def term_gradients(opt, theta, eps, keys, sigma: float) -> dict:
+    """Mean first-order gradient of each weighted cost term (full backpropagation)."""
+    import jax
+    from jax.flatten_util import ravel_pytree
+
+    flat, unravel = ravel_pytree(theta)
+
+    def terms_at(f, k):
+        return opt.loss(unravel(f), k)[1][0]
+
+    jac = jax.jit(jax.vmap(lambda e, k: jax.jacrev(terms_at)(flat + sigma * e, k)))
+    grads = jac(eps, keys)
+    return {name: np.asarray(g, dtype=float).mean(0) for name, g in grads.items()}
 
 
 def variant_loss(opt, changes: dict):
@@ -115,7 +167,9 @@ def variant_loss(opt, changes: dict):
     from quad_jax.evaluate import make_gait_loss
     from quad_jax.rollout import Simulator
 
-    sim_changes = {k: v for k, v in changes.items() if k != "x64"}
+    # every variant starts from whole-rollout backpropagation
+    sim_changes = {"window_steps": None, "truncation_window": None,
+                   **{k: v for k, v in changes.items() if k != "x64"}}
     sim = Simulator(opt.sim.robot, dataclasses.replace(opt.sim.config, **sim_changes))
     gait_loss = make_gait_loss(sim, opt.objective, opt.ranges, 1, opt.push_ranges,
                                windowed=sim.config.window_steps is not None)
@@ -138,7 +192,7 @@ def measure_variant(opt, changes: dict, theta, eps, keys, sigma: float, referenc
         return g
 
     grads_fn = jax.jit(jax.vmap(grad_at))
-    plain = opt.loss if not changes.get("x64") else variant_loss(opt, {})[0]
+    plain = opt.loss if not changes.get("x64") else variant_loss(opt, {})[0]  # values only
     forward_fn = jax.jit(jax.vmap(lambda e, k: plain(unravel(flat + sigma * e), k)[0]))
     grads, compile_s, grad_s = timed(grads_fn, eps, keys)
     _, _, forward_s = timed(forward_fn, eps, keys)
@@ -162,6 +216,7 @@ def measure_variant(opt, changes: dict, theta, eps, keys, sigma: float, referenc
         "cost_forward_units": grad_s / forward_s,
         "charged_rollouts": sim.gradient_rollout_cost,
         "grad_batch_s": grad_s, "forward_batch_s": forward_s, "compile_s": compile_s,
+        "grad": mean.tolist(),
     }
 
 
@@ -208,6 +263,10 @@ def main(argv=None) -> int:
     parser.add_argument("--pairs", type=int, default=512, help="antithetic pairs, reference")
     parser.add_argument("--variants", default=None, help=f"comma list of {', '.join(VARIANTS)}")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--terms", type=int, default=0, metavar="N",
+                        help="also split full backpropagation's gradient into the cost terms "
+                             "on N samples (one backward pass per term) and compare each with "
+                             "its part of the reference")
     parser.add_argument("--quick", action="store_true", help="small smoke run")
     args = parser.parse_args(argv)
 
@@ -237,11 +296,12 @@ def main(argv=None) -> int:
     theta = opt.space.from_params(params)
     sigma = cfg.estimator.sigma
     key = jax.random.PRNGKey(args.seed)
-    g_ref, (half_a, half_b), stderr, ref_s = reference_gradient(
+    g_ref, (half_a, half_b), stderr, ref_terms, ref_s = reference_gradient(
         opt.loss, theta, sigma, args.pairs, jax.random.fold_in(key, 1))
     reference = {"grad": g_ref, "stderr": stderr}
     result = {"config": cfg.model_dump(), "gait": "start" if args.gait is None else args.gait,
               "sigma": sigma, "samples": args.samples,
+              "coordinates": coordinate_names(theta),
               "reference": {"pairs": args.pairs, "cosine_ceiling": cosine(half_a, half_b),
                             "grad": g_ref.tolist(), "stderr": stderr.tolist(), "wall_s": ref_s},
               "variants": {}}
@@ -250,6 +310,19 @@ def main(argv=None) -> int:
     eps, keys = draws(theta, jax.random.fold_in(key, 2), args.samples)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.terms:
+        fo_terms = term_gradients(opt, theta, eps[:args.terms], keys[:args.terms], sigma)
+        result["terms"] = {name: {
+            "reference_norm": float(np.linalg.norm(ref_terms[name])),
+            "first_order_norm": float(np.linalg.norm(fo_terms[name])),
+            "cosine": cosine(fo_terms[name], ref_terms[name]),
+            "cosine_first_order_vs_reference_total": cosine(fo_terms[name], g_ref)}
+            for name in ref_terms}
+        print(f"per term, full backpropagation on {args.terms} samples vs the reference:")
+        for name, row in result["terms"].items():
+            print(f"{name:>18}: |ref| {row['reference_norm']:8.3f}  |fo| "
+                  f"{row['first_order_norm']:8.3f}  cosine {row['cosine']:+.3f}", flush=True)
+        write_json(out / "results.json", result)
     for name in names:
         changes = VARIANTS[name]
         if changes.get("x64"):

@@ -376,7 +376,7 @@ def _optimise(opt: GaitOptimizer, ckpt: Path, start, progress: bool, stop=None):
     cfg = opt.cfg
     say(progress, f"[optimize] robot {cfg.robot}, target {cfg.objective.target_speed} m/s, "
                    f"estimator {cfg.estimator.name}, population {cfg.population.size}, "
-                   f"{cfg.optimizer.iterations} iterations, {opt.rollouts_per_iteration} "
+                   f"{cfg.optimizer.iterations} iterations, {opt.rollouts_per_iteration:g} "
                    f"rollouts/iteration of {cfg.sim.duration:g} s on {cfg.devices} device(s)"
                    + (" (population sharded)" if opt.mesh is not None else ""))
     if start is not None and start[0].iteration > 0:

@@ -53,8 +53,10 @@ class SimSection(StrictModel):
     warmup: float = Field(1.0, ge=0.0, le=60.0)
     control_decimation: int = Field(_SIM.control_decimation, ge=1, le=20)
     truncation_window: int | None = Field(_SIM.truncation_window, ge=1, le=100000)
-    window_steps: int | None = Field(_SIM.window_steps, ge=1, le=100000)
-    window_count: int = Field(_SIM.window_count, ge=1, le=1000)
+    # Gradients from one window of 125 control steps (0.5 s at 250 Hz) per rollout:
+    # see docs/estimators.md (gradient quality and the comparison with CMA-ES).
+    window_steps: int | None = Field(125, ge=1, le=100000)
+    window_count: int = Field(1, ge=1, le=1000)
     gravity_feedforward: bool = _SIM.gravity_feedforward
     remat: Literal["physics", "control"] | None = _SIM.remat
 

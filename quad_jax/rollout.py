@@ -63,6 +63,12 @@ class SimConfig:
         through ``window_count`` windows of this many control steps, started from
         states of a forward pass without gradient (see that method).
       window_count: windows backpropagated per :meth:`Simulator.windowed_rollout`.
+      backward_contact_timeconst: if set, each physics step's gradient is that of the
+        same step with softer contacts (this solref time constant, s, and
+        ``backward_contact_margin`` added to every geom's margin, m), while its value
+        stays the exact step's (straight-through: ``sg(f) + f_soft - sg(f_soft)``).
+        The forward pass runs both steps.
+      backward_contact_margin: see ``backward_contact_timeconst``.
       warmup: gait time excluded from the speed, energy and stability metrics
         (the start-up transient), s. Falls during the warm-up still count.
       gravity_feedforward: add ``J(q_des)^T f`` with ``f``'s vertical part
@@ -93,6 +99,8 @@ class SimConfig:
     truncation_window: int | None = None
     window_steps: int | None = None
     window_count: int = 2
+    backward_contact_timeconst: float | None = None
+    backward_contact_margin: float = 0.0
     warmup: float = 0.0
     gravity_feedforward: bool = True
     remat: str | None = "physics"
@@ -116,6 +124,9 @@ class SimConfig:
                 f"SimConfig.truncation_window must be >= 1 or None, got {self.truncation_window}")
         if self.window_steps is not None and self.window_steps < 1:
             raise ValueError(f"SimConfig.window_steps must be >= 1 or None, got {self.window_steps}")
+        if self.backward_contact_timeconst is not None and not self.backward_contact_timeconst > 0:
+            raise ValueError("SimConfig.backward_contact_timeconst must be > 0 s or None, got "
+                             f"{self.backward_contact_timeconst}")
         if self.window_count < 1:
             raise ValueError(f"SimConfig.window_count must be >= 1, got {self.window_count}")
 
@@ -293,8 +304,9 @@ class Simulator:
         self._stepped_types = {}
 
     def _eligible_windows(self) -> np.ndarray:
-        """Indices of the whole windows of ``window_steps`` control steps that start after
-        the warm-up (those :meth:`windowed_rollout` may backpropagate through).
+        """Indices of the whole windows of ``window_steps`` control steps that end after
+        the warm-up, so that the metrics count some of their steps (the windows
+        :meth:`windowed_rollout` may backpropagate through).
 
         Raises:
           ValueError: fewer of them than ``window_count``.
@@ -302,13 +314,15 @@ class Simulator:
         cfg = self.config
         if cfg.window_steps is None:
             return np.zeros(0, int)
-        first = int(np.ceil(cfg.warmup / self.control_dt / cfg.window_steps - 1e-9))
-        eligible = np.arange(first, self.num_steps // cfg.window_steps)
+        warmup_steps = int(round(cfg.warmup / self.control_dt))
+        ends = (np.arange(self.num_steps // cfg.window_steps) + 1) * cfg.window_steps
+        eligible = np.flatnonzero(ends > warmup_steps)
         if eligible.size < cfg.window_count:
             raise ValueError(
                 f"SimConfig.window_count = {cfg.window_count} windows of {cfg.window_steps} "
-                f"control steps do not fit after the {cfg.warmup} s warm-up of a "
-                f"{cfg.duration} s rollout ({eligible.size} fit)")
+                f"control steps do not fit in a {cfg.duration} s rollout of {self.num_steps} "
+                f"steps after its {cfg.warmup} s warm-up ({eligible.size} fit): shorten "
+                "sim.window_steps or set it to null (backpropagate through the whole rollout)")
         return eligible
 
     # ------------------------------------------------------------------ gaits
@@ -360,12 +374,19 @@ class Simulator:
                 lambda m, d: mjx.step(m, d), model, self.init_data)
         return self._stepped_types[key]
 
-    def _control_step(self, params: GaitParams, model: mjx.Model, push: Push):
+    def _control_step(self, params: GaitParams, model: mjx.Model, push: Push, phase_from=None):
         """``(data, i) -> (data, StepRecord)``: control step ``i`` (planner, IK, PD,
-        ``control_decimation`` physics steps) of this gait on this model."""
+        ``control_decimation`` physics steps) of this gait on this model.
+
+        With ``phase_from`` (a time, s) the gait phase at that time is data: the same
+        commands, but their gradient sees the period only through the time elapsed since
+        then (see :func:`phase_time`)."""
         cfg = self.config
         dtype = params.step_time.dtype
         step = physics_step_fn(cfg.dot_matmul_jvp)
+        if cfg.backward_contact_timeconst is not None:
+            step = _straight_through(step, _soft_contacts(
+                model, cfg.backward_contact_timeconst, cfg.backward_contact_margin))
         if cfg.remat == "physics":
             # Matrix products are kept (cheap to store, costly to redo); inside a scan
             # the CSE guard is not needed.
@@ -380,7 +401,8 @@ class Simulator:
         def control_step(data, i):
             t = i.astype(dtype) * self.control_dt
             q, qd = data.qpos[self._qadr], data.qvel[self._vadr]
-            cmd = control.joint_commands(self.controller, params, t)
+            t_gait = t if phase_from is None else phase_time(t, phase_from, params.step_time)
+            cmd = control.joint_commands(self.controller, params, t_gait)
             tau_raw, tau = control.pd_torques(cmd, q, qd, self._limits)
             data = data.replace(ctrl=data.ctrl.at[self._act].set(tau.astype(data.ctrl.dtype)))
             if cfg.control_decimation == 1:  # no inner loop to trace, batch and compile
@@ -454,12 +476,13 @@ class Simulator:
 
         The whole rollout runs once without a gradient tape, in windows of
         ``config.window_steps`` control steps, keeping each window's start state.
-        ``config.window_count`` of the windows after the warm-up (drawn with ``key``;
+        ``config.window_count`` of the windows that end after the warm-up (drawn with ``key``;
         evenly spaced without one) are run again from their saved start states with
         the gradient flowing, and take their place in the log: values are those of
         :meth:`rollout`, while the gradient is that of truncated backpropagation
         through those windows only, scaled by (eligible windows / ``window_count``)
         so that over random draws it estimates the gradient through all of them.
+        Each window's gait phase at its start is data too (:func:`phase_time`).
 
         Raises:
           ValueError: ``config.window_steps`` is not set.
@@ -483,8 +506,8 @@ class Simulator:
         _, rest = jax.lax.scan(forward, end, jnp.arange(steps.size, self.num_steps))
         chosen = self._chosen_windows(key)
         zero = _zero_tied_to(params.step_time.dtype, params, model, push)
-        again = jax.vmap(lambda d, idx: jax.lax.scan(
-            self._control_step(params, model, push), d, idx)[1])(
+        again = jax.vmap(lambda d, idx: jax.lax.scan(self._control_step(
+            params, model, push, idx[0].astype(zero.dtype) * self.control_dt), d, idx)[1])(
             jax.tree.map(lambda x: x[chosen] + zero.astype(x.dtype), starts), steps[chosen])
         scale = self.eligible_windows.size / cfg.window_count
         again = jax.tree.map(
@@ -510,6 +533,40 @@ class Simulator:
         if cfg.window_steps is None:
             return 1.0
         return 1.0 + cfg.window_count * cfg.window_steps / self.num_steps
+
+
+def phase_time(t, t0, period):
+    """``t`` (the same value) whose phase ``t / period`` depends on ``period`` only through
+    ``t - t0``: ``period * stop_gradient(t0 / period) + (t - t0)``.
+
+    A window re-run from a saved state keeps the phase it had at its start ``t0`` as
+    data, like the state itself; otherwise the period's gradient would carry the phase
+    drift of everything before the window (``-t0 / period^2`` per unit of period), which
+    shifts every later touchdown and makes the loss ripple finely in the period.
+    """
+    return period * jax.lax.stop_gradient(t0 / period) + (t - t0)
+
+
+def _soft_contacts(model: mjx.Model, timeconst: float, margin: float) -> mjx.Model:
+    """``model`` with every geom's solref time constant set to ``timeconst`` and its
+    margin increased by ``margin``."""
+    solref = model.geom_solref.at[:, 0].set(timeconst)
+    return model.replace(geom_solref=solref, geom_margin=model.geom_margin + margin)
+
+
+def _straight_through(step, soft_model: mjx.Model):
+    """``step(model, data)``'s value with the gradient of ``step(soft_model, data)``."""
+    def straight_through_step(model, data):
+        exact = jax.lax.stop_gradient(step(model, data))
+        smooth = step(soft_model, data)
+        def value_of_a_gradient_of_b(a, b):
+            if not jnp.issubdtype(a.dtype, jnp.inexact):
+                return a
+            return a + (b - jax.lax.stop_gradient(b))
+
+        return jax.tree.map(value_of_a_gradient_of_b, exact, smooth)
+
+    return straight_through_step
 
 
 def _carry_translation(records: StepRecord, rest: StepRecord, ends, chosen):
@@ -587,10 +644,6 @@ def rollout_metrics(log: RolloutLog, base0, *, dt, warmup, total_mass, z_base, h
       log: the rollout's log; its length T is the horizon.
       base0: the base position before the first step ``(3,)``.
       dt: control time step, s.
-      window_steps: if set, :meth:`Simulator.windowed_rollout` backpropagates only
-        through ``window_count`` windows of this many control steps, started from
-        states of a forward pass without gradient (see that method).
-      window_count: windows backpropagated per :meth:`Simulator.windowed_rollout`.
       warmup: gait time excluded from the speed, energy and stability metrics, s.
       total_mass: kg.
       z_base, height_offset: the gait's target base height is ``z_base +

@@ -131,3 +131,7 @@ def test_estimator_registry_errors():
         estimators.get_estimator("zeroth_order", num_pairs=2, step=0.1)
     assert estimators.rollouts_per_estimate("first_order") == 1
     assert estimators.rollouts_per_estimate("hybrid", 3) == 7
+    # differentiated rollouts are charged their windows' steps too; ES rollouts are not
+    assert estimators.rollouts_per_estimate("first_order", 2, 1.25) == 1.25
+    assert estimators.rollouts_per_estimate("hybrid", 3, 1.5) == 10
+    assert estimators.rollouts_per_estimate("zeroth_order", 3, 1.5) == 7
