@@ -236,7 +236,7 @@ def main(argv=None) -> int:
     for name in ("optimiser", "grid"):
         r = result["comparison"][name]
         v = r["verification"]
-        print(f"{name:>10} | {r['rollouts']:8d} | {v['mean_forward_velocity']:8.3f} | "
+        print(f"{name:>10} | {r['rollouts']:8g} | {v['mean_forward_velocity']:8.3f} | "
               f"{100 * v['speed_error_fraction']:8.1f}% | {v['falls']:5d} | "
               f"{v['cost_of_transport']:6.3f}")
     if len(runs) > 1:
