@@ -4,7 +4,8 @@
 # (go1 falls under pushes where the planar robot does not), training pushes of 40-80 N
 # (harder than the verification's 20-60 N: no fall on six seeds), and the final gait chosen
 # on 16 held-out models from the final population plus an archive of the 8 best iterations'
-# best candidates (docs/results.md). Override any key with --set key=value.
+# best candidates (docs/results.md), and gradients through the whole rollout (the one-window
+# default of sim.window_steps is not measured on go1). Override any key with --set key=value.
 robot: go1
 seed: 0
 devices: null          # CPU devices to split the population over (null: one per core; --devices overrides)

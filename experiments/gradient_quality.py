@@ -66,8 +66,8 @@ VARIANTS = {
                                  "backward_contact_margin": 0.01},
 }
 QUICK_VARIANTS = ("full", "windows_25x4")
-QUICK_OVERRIDES = ["sim.duration=0.4", "sim.warmup=0.0", "randomization.push=null",
-                   "evaluation.push.start=[0.2, 0.3]"]
+QUICK_OVERRIDES = ["sim.duration=0.4", "sim.warmup=0.0", "sim.window_steps=null",
+                   "randomization.push=null", "evaluation.push.start=[0.2, 0.3]"]
 
 
 def coordinate_names(theta) -> list:

@@ -21,6 +21,7 @@ import os
 
 import jax
 
+from quad_jax import estimators
 from quad_jax.yaml_io import ConfigError
 
 TAPE_STATES_PER_STEP = 1.5  # simulator states kept per differentiated physics step
@@ -69,9 +70,12 @@ def check_optimizer_memory(opt) -> None:
     """Refuse an optimiser whose training step, selection or verification cannot fit."""
     cfg = opt.cfg
     differentiate = cfg.estimator.name != "zeroth_order"
-    check_memory(f"a training step ({opt.rollouts_per_iteration} rollouts of "
-                 f"{cfg.sim.duration:g} s)",
-                 rollout_bytes(opt.sim, opt.rollouts_per_iteration, differentiate),
+    # rollouts in one step's program (rollouts_per_iteration also charges gradient windows);
+    # a windowed gradient's tape is sized as if it spanned the whole rollout (an upper bound)
+    in_flight = int(cfg.population.size * cfg.randomization.num_models
+                    * estimators.rollouts_per_estimate(cfg.estimator.name, cfg.estimator.num_pairs))
+    check_memory(f"a training step ({in_flight} rollouts of {cfg.sim.duration:g} s)",
+                 rollout_bytes(opt.sim, in_flight, differentiate),
                  "lower population.size, randomization.num_models, estimator.num_pairs or "
                  "sim.duration")
     ev = cfg.evaluation

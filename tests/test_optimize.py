@@ -486,7 +486,11 @@ def test_the_go1_config_differs_from_the_default_only_where_it_says():
     assert (ev["selection_models"], ev["selection_archive"]) == (16, 8)
     assert ({k: v for k, v in ev.items() if not k.startswith("selection_")}
             == {k: v for k, v in default_ev.items() if not k.startswith("selection_")})
-    for section in ("sim", "search_space", "estimator", "optimizer"):
+    # gradients through the whole rollout: the one-window default is not measured on go1
+    assert (go1["sim"]["window_steps"], default["sim"]["window_steps"]) == (None, 125)
+    assert ({k: v for k, v in go1["sim"].items() if k != "window_steps"}
+            == {k: v for k, v in default["sim"].items() if k != "window_steps"})
+    for section in ("search_space", "estimator", "optimizer"):
         assert go1[section] == default[section], section
     # restarted copies of the best jittered less than on planar (0.2 gave a fall on go1)
     assert (go1["population"]["select_jitter"], default["population"]["select_jitter"]) == (0.1, 0.2)
