@@ -17,6 +17,7 @@ Every failure is one line on stderr, never a traceback
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 
@@ -210,11 +211,50 @@ def _jax_backend_started() -> bool:
 
 
 # Builders of the subcommands, in the order `--help` lists them.
+def _add_robot_parser(subparsers) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "robot", help="inspect a robot: derived mapping, kinematic check, stand test, speed",
+        description="Robot tools.")
+    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True,
+                                    parser_class=_OneLineParser)
+    check = actions.add_parser(
+        "check", help="print what the loader derives for a robot and whether it can stand",
+        description="Load a robot spec and print the joint mapping and leg geometry derived "
+                    "from its MJCF, the leg model's check against MuJoCo's kinematics, the "
+                    "changes made for MJX, a 2 s stand test, MJX physics steps/s on this "
+                    "machine, the PD gains with the suggested ones and the suggested commanded "
+                    "speed. With --out, also robot_check.json and robot_check.png (the robot "
+                    "in its nominal stance with the leg frames).")
+    check.add_argument("robot", metavar="{planar,go1,SPEC.yaml}",
+                       help="built-in robot name or a robot spec YAML")
+    check.add_argument("--out", default=None, metavar="DIR", help="output folder")
+    check.add_argument("--no-timing", action="store_true", help="skip the MJX timing")
+    check.set_defaults(func=_cmd_robot_check)
+    return parser
+
+
+def _cmd_robot_check(args) -> int:
+    from quad_jax import robot_check
+    from quad_jax.files import prepare_output_dir, write_json
+    from quad_jax.robot import load_robot
+
+    robot = load_robot(args.robot)
+    out = None if args.out is None else prepare_output_dir(args.out)
+    report = robot_check.check_robot(robot, timing=not args.no_timing)
+    print(robot_check.format_report(report))
+    if out is not None:
+        write_json(out / "robot_check.json", report)
+        robot_check.write_picture(robot, out / "robot_check.png")
+        print(f"wrote {out / 'robot_check.json'} and {out / 'robot_check.png'}")
+    return EXIT_OK
+
+
 SUBCOMMANDS = [
     _add_optimize_parser,
     _add_demo_parser,
     _add_simulate_parser,
     _add_replay_parser,
+    _add_robot_parser,
 ]
 
 
@@ -282,8 +322,20 @@ def _run_handler(args) -> int:
         return EXIT_FAILED
 
 
+def _show_robot_messages() -> None:
+    """Print what loading a robot derived, chose or changed (INFO) and its warnings."""
+    logger = logging.getLogger("quad_jax.robot")
+    if not logger.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
+        logger.propagate = False
+
+
 def main(argv=None) -> int:
     """Run ``quad-jax`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    _show_robot_messages()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

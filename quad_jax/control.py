@@ -158,13 +158,13 @@ def weight_feedforward(geometry: LegGeometry, total_mass, q, stance, axial=0.0):
     Args:
       geometry: the legs' link lengths, abduction offset and axes.
       total_mass: the robot's mass, kg.
-      q: joint angles ``(J,)`` (spec order).
+      q: the robot's joint angles ``(J,)`` (spec order).
       stance: per-leg weight share ``(4,)`` (1 = on the ground, 0 = swinging).
       axial: the force's lean, ``GaitParams.axial_support``.
     """
     g = geometry
     share = total_mass * GRAVITY * stance / jnp.maximum(jnp.sum(stance), 1.0)
-    q_legs = q.reshape(gaits.NUM_LEGS, -1)
+    q_legs = g.to_model_joints(q.reshape(gaits.NUM_LEGS, -1))
     hip, knee = q_legs[:, -2], q_legs[:, -1]
     # Planar depth zp = l1 cos q1 + l2 cos(q1 + q2) and x = l1 sin q1 + l2 sin(q1 + q2)
     # (pitch_axis flips the sign of x and of dx/dq alike: x dx/dq is unchanged).
@@ -187,7 +187,10 @@ def weight_feedforward(geometry: LegGeometry, total_mass, q, stance, axial=0.0):
         grad_x = jnp.stack([jnp.zeros_like(x), dx_hip, dx_knee], axis=-1)
     # z stays well below the hip for reachable stance targets (workspace check)
     lean = (axial * x / jnp.maximum(z, 1e-3))[:, None]
-    return (share[:, None] * (grad_z + lean * grad_x)).reshape(-1)
+    tau_model = share[:, None] * (grad_z + lean * grad_x)
+    if g.maps_joints:  # dq_robot = sign dq_model, so tau_robot = sign tau_model
+        tau_model = tau_model * jnp.asarray(g.joint_sign, q.dtype).reshape(tau_model.shape)
+    return tau_model.reshape(-1)
 
 
 def pd_torques(cmd: JointCommands, q, qd, limits):

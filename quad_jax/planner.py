@@ -145,6 +145,9 @@ class LegGeometry:
         planar 2-DOF leg.
       pitch_axis: per-leg pitch convention (-1 tutorial, +1 Go1-style).
       knee_sign: per-leg knee bend direction (-1: knee angle negative).
+      joint_sign, joint_offset: per joint (FR, FL, RR, RL), how the robot's joint angles
+        follow from the leg model's, ``q = joint_sign * q_model + joint_offset``
+        (:mod:`quad_jax.leg_mapping`); empty: ``q = q_model``.
     """
 
     l1: float = 0.25
@@ -152,10 +155,38 @@ class LegGeometry:
     abduction_offset: float | None = None
     pitch_axis: tuple = (-1, -1, -1, -1)
     knee_sign: tuple = (-1, -1, -1, -1)
+    joint_sign: tuple = ()
+    joint_offset: tuple = ()
 
     @property
     def joints_per_leg(self) -> int:
         return 2 if self.abduction_offset is None else 3
+
+    @property
+    def maps_joints(self) -> bool:
+        """Whether the robot's joint angles differ from the leg model's."""
+        return any(s != 1 for s in self.joint_sign) or any(o != 0 for o in self.joint_offset)
+
+    def _mapping(self, dtype):
+        shape = (gaits.NUM_LEGS, self.joints_per_leg)
+        return (jnp.asarray(self.joint_sign, dtype).reshape(shape),
+                jnp.asarray(self.joint_offset, dtype).reshape(shape))
+
+    def to_robot_joints(self, q_model):
+        """Leg-model joint angles ``(4, J, ...)`` as the robot's joint angles."""
+        if not self.maps_joints:
+            return q_model
+        sign, offset = self._mapping(q_model.dtype)
+        extra = (None,) * (q_model.ndim - 2)
+        return sign[(...,) + extra] * q_model + offset[(...,) + extra]
+
+    def to_model_joints(self, q_robot):
+        """The robot's joint angles ``(4, J)`` as leg-model angles (inverse of
+        :meth:`to_robot_joints`; the signs are +-1)."""
+        if not self.maps_joints:
+            return q_robot
+        sign, offset = self._mapping(q_robot.dtype)
+        return sign * (q_robot - offset)
 
 
 def _check_swing(swing_type: str) -> None:
@@ -285,13 +316,13 @@ def joint_targets(params: GaitParams, t, geometry: LegGeometry = LegGeometry(),
       swing_type: ``"sine"`` or ``"bezier"``.
 
     Returns:
-      Array ``(4, J)`` of joint angles, J = 2 (planar) or 3 (spatial legs).
+      Array ``(4, J)`` of the robot's joint angles, J = 2 (planar) or 3 (spatial legs).
     """
     if geometry.abduction_offset is None:
         feet = foot_targets(params, t, swing_type)
     else:
         feet = spatial_foot_targets(params, t, geometry, swing_type)
-    return joints_from_feet(feet, geometry)
+    return geometry.to_robot_joints(joints_from_feet(feet, geometry))
 
 
 def joint_target_series(params: GaitParams, times, geometry: LegGeometry = LegGeometry(),
@@ -338,7 +369,7 @@ def joint_target_series(params: GaitParams, times, geometry: LegGeometry = LegGe
         return jax.vmap(leg_joints, (_leg_axes(params), 0) + sign_axes)(params, phases, *signs)
 
     columns = jax.vmap(at_time, out_axes=-1)(times.astype(dtype))  # J arrays (4, T)
-    return jnp.stack(columns, axis=1)
+    return geometry.to_robot_joints(jnp.stack(columns, axis=1))
 
 
 def joint_targets_and_velocities(params: GaitParams, t, geometry: LegGeometry = LegGeometry(),

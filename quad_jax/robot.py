@@ -70,6 +70,8 @@ import mujoco
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
+from quad_jax import gains, leg_mapping
+from quad_jax.mjx_prepare import prepare_for_mjx
 from quad_jax.yaml_io import ConfigError, read_yaml, validate
 
 __all__ = [
@@ -91,10 +93,12 @@ BUILTIN_ROBOTS: tuple[str, ...] = ("planar", "go1")
 MAX_TIMESTEP = 0.01  # s; explicit PD at coarser steps diverges on these robots
 MAX_MJCF_BYTES = 16 << 20
 MAX_REPLICATED = 10_000  # bodies a <replicate> tree may create
+WALKING_FROUDE = 0.23  # v^2 / (g h) of the suggested commanded speed (planar: 1.0 m/s)
+DEFAULT_KEYFRAMES = ("home", "standing")  # the nominal stance's keyframe, if not given
+DEFAULT_STANCE_DEPTH = 0.75  # without one: the feet this share of l1 + l2 below the hips
 
 # Tolerances for checking the spec against the MJCF.
-_POS_TOL = 1e-3  # m: hip on the joint axis, z_base vs MuJoCo FK
-_AXIS_TOL = 0.05  # |axis component| must be within this of 1
+_POS_TOL = 1e-3  # m: z_base vs MuJoCo FK, hip heights across legs
 
 
 class RobotSpecError(ValueError):
@@ -130,8 +134,8 @@ class _LegsModel(_Strict):
 
 
 class _LegGeometryModel(_Strict):
-    l1: Number
-    l2: Number
+    l1: Optional[Number] = None
+    l2: Optional[Number] = None
     abduction_offset: Optional[Number] = None
 
 
@@ -147,16 +151,18 @@ class _NominalModel(_Strict):
 
 
 class _SpecModel(_Strict):
-    name: str
+    name: Optional[str] = None
     mjcf: str
-    base_body: str
-    base_joints: Literal["planar", "free"]
+    base_body: Optional[str] = None
+    base_joints: Optional[Literal["planar", "free"]] = None
     legs: _LegsModel
-    leg_geometry: _LegGeometryModel
-    pd_gains: _PDModel
+    leg_geometry: Optional[_LegGeometryModel] = None
+    pd_gains: Optional[_PDModel] = None
     torque_limits: Optional[NumOrList] = None
-    nominal: _NominalModel
+    nominal: Optional[_NominalModel] = None
     timestep: Optional[Number] = None
+    prepare_for_mjx: bool = True
+    keep_collisions: list[str] = []
 
 
 # --------------------------------------------------------------------------------------
@@ -198,6 +204,9 @@ class RobotSpec:
     # Sign of the knee angle in the nominal pose, per leg (+1/-1): the IK branch that
     # matches the nominal stance (e.g. ANYmal's hind knees bend the other way).
     knee_sign: tuple[int, ...] = (-1, -1, -1, -1)
+    # Per joint: q_mujoco = joint_sign * q_leg_model + joint_offset (quad_jax.leg_mapping).
+    joint_sign: tuple[int, ...] = ()
+    joint_offset: tuple[float, ...] = ()
 
     @property
     def n_joints(self) -> int:
@@ -212,6 +221,12 @@ class RobotSpec:
             self.abduction_offset if n in ("FL", "RL") else -self.abduction_offset
             for n in self.leg_names
         )
+
+    @property
+    def walking_speed(self) -> float:
+        """The suggested commanded speed, m/s: the Froude rule
+        ``sqrt(WALKING_FROUDE g z_base)`` with the nominal hip height, rounded to 0.05."""
+        return round(round(math.sqrt(WALKING_FROUDE * 9.81 * self.nominal_z_base) / 0.05) * 0.05, 2)
 
     def per_leg(self, values: tuple) -> tuple[tuple, ...]:
         """Split a per-joint tuple into 4 per-leg tuples."""
@@ -246,7 +261,13 @@ class Robot:
     nominal_qpos: tuple[float, ...]  # full qpos: nominal stance, feet just touching
     total_mass: float
     converted_actuators: tuple[str, ...]  # human-readable log of the conversions done
-    notes: tuple[str, ...]  # non-fatal warnings (approximate leg geometry, ...)
+    prepared: tuple[str, ...]  # the changes made for MJX (quad_jax.mjx_prepare), one line each
+    notes: tuple[str, ...]  # non-fatal warnings (gains, uneven stance, ...)
+    fk_error: float = 0.0  # largest foot difference, leg model vs MuJoCo FK, m
+    suggested_kp: tuple[float, ...] = ()  # quad_jax.gains.suggest_gains
+    suggested_kd: tuple[float, ...] = ()
+    stance_load: Optional[gains.StanceLoad] = dataclasses.field(
+        default=None, compare=False, hash=False, repr=False)
 
     @property
     def name(self) -> str:
@@ -316,13 +337,14 @@ class _Ctx:
     """What the loading steps share besides the model.
 
     ``path`` (the spec file) starts every error message; ``mjcf_path`` is set once the
-    MJCF is found (:func:`_load_mjcf`); ``notes`` collects the non-fatal warnings, logged
-    when the robot has loaded.
+    MJCF is found (:func:`_load_mjcf`); ``notes`` collects the non-fatal warnings and
+    ``info`` the defaults chosen, logged when the robot has loaded.
     """
 
     path: Path
     mjcf_path: Optional[Path] = None
     notes: list[str] = dataclasses.field(default_factory=list)
+    info: list[str] = dataclasses.field(default_factory=list)
 
     @property
     def mjcf_name(self) -> str:
@@ -424,36 +446,42 @@ class _Base(typing.NamedTuple):
     """The base body and its joints' qpos/qvel addresses."""
 
     body_id: int
+    name: str
+    kind: str  # 'free' | 'planar'
     joint_names: tuple[str, ...]  # free: (root,); planar: (x slide, z slide, pitch)
     qpos_adr: tuple[int, ...]  # free: 7 (pos xyz, quat wxyz); planar: (x, z, pitch)
     qvel_adr: tuple[int, ...]  # free: 6 (lin xyz, ang xyz); planar: (x, z, pitch)
 
 
-def _joints_per_leg(ctx: _Ctx, lg: _LegGeometryModel) -> int:
-    """Check l1, l2 and abduction_offset; 2 joints per leg without an offset, else 3."""
+def _joints_per_leg(ctx: _Ctx, legs: list[_LegModel], lg: Optional[_LegGeometryModel]) -> int:
+    """2 (pitch, knee) or 3 (abduction, pitch, knee) joints, the same for every leg; a
+    given ``leg_geometry`` must be valid and agree."""
+    counts = [len(leg.joints) for leg in legs]
+    jpl = max(set(counts), key=counts.count)
+    for name, leg in zip(LEG_NAMES, legs):
+        if len(leg.joints) != jpl or jpl not in (2, 3):
+            raise ctx.err(f"legs.{name}.joints",
+                          f"expected 2 joints (hip pitch, knee) or 3 (abduction, hip pitch, "
+                          f"knee), the same for every leg ({jpl} for most); got "
+                          f"{len(leg.joints)}: {leg.joints}")
+    if lg is None:
+        return jpl
     for field in ("l1", "l2"):
         v = getattr(lg, field)
-        if not (math.isfinite(v) and v > 0):
+        if v is not None and not (math.isfinite(v) and v > 0):
             raise ctx.err(f"leg_geometry.{field}", f"must be a length > 0 (metres), got {v!r}")
-    if lg.abduction_offset is not None and not (
-        math.isfinite(lg.abduction_offset) and lg.abduction_offset >= 0
-    ):
+    d = lg.abduction_offset
+    if d is not None and (jpl == 2 or not (math.isfinite(d) and d >= 0)):
         raise ctx.err(
             "leg_geometry.abduction_offset",
-            f"must be >= 0 (metres; the sign per side is implied) or null, "
-            f"got {lg.abduction_offset!r}",
+            f"must be >= 0 (metres; the sign per side is implied) for 3-joint legs and null "
+            f"for 2-joint legs; got {d!r} with {jpl}-joint legs",
         )
-    return 2 if lg.abduction_offset is None else 3
-
-
-def _check_timestep(ctx: _Ctx, timestep: Optional[float]) -> None:
-    """A timestep in the spec must be in (0, MAX_TIMESTEP] s."""
-    if timestep is not None and not (0 < timestep <= MAX_TIMESTEP):
-        raise ctx.err("timestep", f"must be in (0, {MAX_TIMESTEP}] seconds, got {timestep!r}")
+    return jpl
 
 
 def _load_mjcf(ctx: _Ctx, sm: _SpecModel) -> mujoco.MjModel:
-    """Compile the spec's MJCF (path relative to the spec) and apply the spec's timestep.
+    """Compile the spec's MJCF (path relative to the spec).
 
     Sets ``ctx.mjcf_path``; notes an MJCF that leaves angles in degrees.
     """
@@ -471,8 +499,6 @@ def _load_mjcf(ctx: _Ctx, sm: _SpecModel) -> mujoco.MjModel:
         ctx.notes.append(
             f"{mjcf_path.name} has no <compiler angle=\"radian\"/>: MJCF angles are in degrees"
         )
-    if sm.timestep is not None:
-        m.opt.timestep = float(sm.timestep)
     return m
 
 
@@ -506,27 +532,52 @@ def _joint_name(m: mujoco.MjModel, j: int) -> Optional[str]:
     return mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
 
 
+def _base_body(ctx: _Ctx, m: mujoco.MjModel, sm: _SpecModel) -> int:
+    """The spec's ``base_body``, or else the body of the model's one free joint, or else
+    the one body below the world that has joints."""
+    if sm.base_body is not None:
+        return _find(ctx, m, "body", sm.base_body, "base_body", first_id=1)  # not the world
+    free = [int(m.jnt_bodyid[j]) for j in range(m.njnt)
+            if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    roots = sorted({int(m.jnt_bodyid[j]) for j in range(m.njnt)
+                    if m.body_parentid[m.jnt_bodyid[j]] == 0})
+    found = free if free else roots
+    if len(found) != 1:
+        raise ctx.err("base_body", f"not given, and {ctx.mjcf_name} has {len(found)} "
+                                   f"{'free-joint' if free else 'jointed top-level'} bodies; "
+                                   "name the base body")
+    return found[0]
+
+
 def _resolve_base(ctx: _Ctx, m: mujoco.MjModel, sm: _SpecModel) -> _Base:
-    """Find the base body and check that its joints are what ``base_joints`` says."""
-    base_id = _find(ctx, m, "body", sm.base_body, "base_body", first_id=1)  # not the world
+    """Find the base body and check that its joints are what ``base_joints`` says (by
+    default: free if the base has a free joint, else planar)."""
+    base_id = _base_body(ctx, m, sm)
+    base_name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, base_id)
     base_jnts = [j for j in range(m.njnt) if m.jnt_bodyid[j] == base_id]
-    if sm.base_joints == "free":
-        if len(base_jnts) != 1 or m.jnt_type[base_jnts[0]] != mujoco.mjtJoint.mjJNT_FREE:
+    has_free = any(m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE for j in base_jnts)
+    kind = sm.base_joints or ("free" if has_free else "planar")
+    if kind == "free":
+        if len(base_jnts) != 1 or not has_free:
             raise ctx.err(
                 "base_joints",
-                f"'free' needs exactly one free joint on body {sm.base_body!r}; it has "
+                f"'free' needs exactly one free joint on body {base_name!r}; it has "
                 f"{[_joint_name(m, j) for j in base_jnts]}",
             )
         j = base_jnts[0]
         return _Base(
             body_id=base_id,
+            name=base_name,
+            kind=kind,
             joint_names=(_joint_name(m, j) or "",),
             qpos_adr=tuple(int(m.jnt_qposadr[j]) + i for i in range(7)),
             qvel_adr=tuple(int(m.jnt_dofadr[j]) + i for i in range(6)),
         )
-    order = _planar_base_joints(ctx, m, sm.base_body, base_jnts)
+    order = _planar_base_joints(ctx, m, base_name, base_jnts)
     return _Base(
         body_id=base_id,
+        name=base_name,
+        kind=kind,
         joint_names=tuple(_joint_name(m, j) or "" for j in order),
         qpos_adr=tuple(int(m.jnt_qposadr[j]) for j in order),
         qvel_adr=tuple(int(m.jnt_dofadr[j]) for j in order),
@@ -617,20 +668,24 @@ def _torque_limits(
     act_ids: list[int],
 ) -> tuple[float, ...]:
     """Per-joint torque limits: the spec's ``torque_limits`` (broadcast), or else each
-    actuator's ctrlrange (plain motors) or forcerange."""
+    actuator's ctrlrange (plain motors) or forcerange, or the joint's actuatorfrcrange."""
     if value is not None:
         return _broadcast(ctx, "torque_limits", value, jpl, positive=True)
     tl = []
     for jn, a in zip(joint_names, act_ids):
+        jid = int(m.actuator_trnid[a, 0])
         if _is_plain_motor(m, a) and m.actuator_ctrllimited[a]:
             tl.append(float(np.max(np.abs(m.actuator_ctrlrange[a]))))
         elif m.actuator_forcelimited[a]:
             tl.append(float(np.max(np.abs(m.actuator_forcerange[a]))))
+        elif m.jnt_actfrclimited[jid]:
+            tl.append(float(np.max(np.abs(m.jnt_actfrcrange[jid]))))
         else:
             raise ctx.err(
                 "torque_limits",
-                f"not given, and the actuator of joint {jn!r} has no ctrlrange/forcerange "
-                "to read it from; give torque_limits in the spec",
+                f"not given, and neither the actuator of joint {jn!r} nor the joint has a "
+                "ctrlrange/forcerange/actuatorfrcrange to read it from; give torque_limits "
+                "in the spec",
             )
     return tuple(tl)
 
@@ -657,12 +712,15 @@ def _convert_actuators(
 ) -> tuple[str, ...]:
     """Make every leg actuator a torque motor with ctrlrange (and any forcerange) +-limit.
 
-    Modifies ``m`` in place. Returns one line per actuator that changed (also logged).
+    Modifies ``m`` in place. Returns one line per actuator that changed (summarised in
+    ``ctx.info``).
     """
     converted: list[str] = []
+    kinds: set[str] = set()
     for jn, a, lim in zip(joint_names, act_ids, torque):
         aname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a}"
         if not _is_plain_motor(m, a):
+            kinds.add(_describe_actuator(m, a))
             converted.append(
                 f"{aname} (joint {jn}): {_describe_actuator(m, a)} -> torque motor, "
                 f"ctrlrange +-{lim:g}"
@@ -676,8 +734,9 @@ def _convert_actuators(
         m.actuator_ctrlrange[a] = (-lim, lim)
         if m.actuator_forcelimited[a]:
             m.actuator_forcerange[a] = (-lim, lim)
-    for line in converted:
-        log.info("%s: %s", ctx.path.name, line)
+    if converted:
+        ctx.info.append(f"{len(converted)} leg actuators ({'; '.join(sorted(kinds))}) -> torque "
+                        "motors limited to torque_limits (quad_jax computes the PD torques)")
     return tuple(converted)
 
 
@@ -795,16 +854,102 @@ def _floor_geom(ctx: _Ctx, m: mujoco.MjModel) -> int:
     return planes[0]
 
 
-def _nominal_joint_angles(
-    ctx: _Ctx, m: mujoco.MjModel, nom: _NominalModel, jpl: int, qadr: list[int]
-) -> list[float]:
-    """The nominal joint angles (spec order): given per leg joint (broadcast) or per
-    joint, or read from an MJCF keyframe at the joints' qpos addresses ``qadr``."""
-    n = 4 * jpl
-    if (nom.joint_angles is None) == (nom.keyframe is None):
-        raise ctx.err(
-            "nominal", "give exactly one of nominal.joint_angles or nominal.keyframe"
+def _prepare(ctx: _Ctx, m: mujoco.MjModel, sm: _SpecModel, feet: _Feet, floor: int) -> tuple[str, ...]:
+    """Prepare the model for MJX (unless ``prepare_for_mjx`` is false: then only the spec's
+    timestep is applied); the changes made, one line each."""
+    if sm.timestep is not None and not (0 < sm.timestep <= MAX_TIMESTEP):
+        raise ctx.err("timestep", f"must be in (0, {MAX_TIMESTEP}] seconds, got {sm.timestep!r}")
+    if not sm.prepare_for_mjx:
+        if sm.keep_collisions:
+            raise ctx.err("keep_collisions", "only applies with prepare_for_mjx: true")
+        if sm.timestep is not None:
+            m.opt.timestep = float(sm.timestep)
+        return ()
+    keep = tuple(_find(ctx, m, "geom", g, "keep_collisions") for g in sm.keep_collisions)
+    return prepare_for_mjx(m, feet.geom_ids, floor, keep, sm.timestep)
+
+
+def _leg_joints(legs: list[_LegModel], joint_ids: list[int], joint_names: list[str],
+                feet: _Feet, jpl: int) -> list[leg_mapping.LegJoints]:
+    return [
+        leg_mapping.LegJoints(
+            name=name,
+            joint_ids=tuple(joint_ids[i * jpl:(i + 1) * jpl]),
+            joint_names=tuple(joint_names[i * jpl:(i + 1) * jpl]),
+            foot_geom=feet.geom_ids[i],
+            hip_position=None if leg.hip_position is None else tuple(leg.hip_position),
+            pitch_axis=leg.pitch_axis,
         )
+        for i, (name, leg) in enumerate(zip(LEG_NAMES, legs))
+    ]
+
+
+class _Geometry(typing.NamedTuple):
+    l1: float
+    l2: float
+    abduction_offset: Optional[float]
+
+
+def _shared_geometry(ctx: _Ctx, models: list[leg_mapping.LegModel],
+                     given: Optional[_LegGeometryModel], jpl: int) -> _Geometry:
+    """The one leg geometry the planner uses: the legs' derived lengths and abduction
+    offset, which must agree across legs (and with the spec's ``leg_geometry``, if given)."""
+    tol = leg_mapping.FK_TOLERANCE
+    lateral = [m.lateral_offset * (1 if name in ("FL", "RL") else -1)
+               for name, m in zip(LEG_NAMES, models)]
+    derived = {"l1": [m.l1 for m in models], "l2": [m.l2 for m in models],
+               "abduction_offset": lateral if jpl == 3 else None}
+    what = {"l1": "pitch joint -> knee joint", "l2": "knee joint -> foot centre",
+            "abduction_offset": "abduction axis -> foot, sideways (+ outwards)"}
+    values = {}
+    for key, per_leg in derived.items():
+        if per_leg is None:
+            values[key] = None
+            continue
+        if max(per_leg) - min(per_leg) > tol or min(per_leg) < -tol:
+            raise ctx.err("legs", f"the legs' {key} ({what[key]}) differ or point inwards: "
+                                  f"{dict(zip(LEG_NAMES, np.round(per_leg, 4).tolist()))} m; the "
+                                  "planner uses one leg geometry for all four legs")
+        values[key] = max(float(np.mean(per_leg)), 0.0)
+        spec_value = None if given is None else getattr(given, key)
+        if spec_value is not None and abs(spec_value - values[key]) > tol:
+            raise ctx.err(f"leg_geometry.{key}",
+                          f"value {spec_value:g} but the MJCF gives {values[key]:.4f} m "
+                          f"({what[key]}, in the zero pose); remove it to use the MJCF's value")
+    return _Geometry(**values)
+
+
+def _default_stance(ctx: _Ctx, models: list[leg_mapping.LegModel], geometry: _Geometry,
+                    jpl: int) -> list[float]:
+    """Joint angles with each foot :data:`DEFAULT_STANCE_DEPTH` of the leg's reach below
+    its hip, knee bent negative (the tutorial's convention)."""
+    from quad_jax import kinematics
+
+    depth = DEFAULT_STANCE_DEPTH * (geometry.l1 + geometry.l2)
+    q = []
+    for name, model in zip(LEG_NAMES, models):
+        if jpl == 3:
+            foot = np.array([0.0, model.lateral_offset, depth])
+            q_leg = kinematics.spatial_inverse_kinematics(
+                foot, geometry.l1, geometry.l2, model.lateral_offset, model.pitch_axis)
+        else:
+            q_leg = kinematics.inverse_kinematics(0.0, depth, geometry.l1, geometry.l2,
+                                                  model.pitch_axis)
+        sign, offset = np.asarray(model.joint_sign), np.asarray(model.joint_offset)
+        q += (sign * np.asarray(q_leg, dtype=float) + offset).tolist()
+    ctx.info.append(f"nominal stance not given and no 'home'/'standing' keyframe: feet "
+                    f"{depth:.3f} m below the hips, knees bent negative")
+    return q
+
+
+def _nominal_joint_angles(ctx: _Ctx, m: mujoco.MjModel, nom: _NominalModel, jpl: int,
+                          qadr: list[int], stance) -> list[float]:
+    """The nominal joint angles (spec order): given per leg joint (broadcast) or per
+    joint, or read from an MJCF keyframe at the joints' qpos addresses ``qadr``; by
+    default the 'home' or 'standing' keyframe, or else ``stance()``."""
+    n = 4 * jpl
+    if nom.joint_angles is not None and nom.keyframe is not None:
+        raise ctx.err("nominal", "give at most one of nominal.joint_angles or nominal.keyframe")
     if nom.joint_angles is not None:
         q_nom = list(nom.joint_angles)
         if len(q_nom) == jpl:
@@ -815,10 +960,15 @@ def _nominal_joint_angles(
                 f"expected {jpl} angles (per leg joint) or {n} (all joints), got "
                 f"{len(q_nom)}: {nom.joint_angles}",
             )
-    else:
-        kid = _find(ctx, m, "keyframe", nom.keyframe, "nominal.keyframe")
-        q_nom = [float(m.key_qpos[kid, a]) for a in qadr]
-    return [float(v) for v in q_nom]
+        return [float(v) for v in q_nom]
+    key = nom.keyframe
+    if key is None:
+        key = next((k for k in DEFAULT_KEYFRAMES
+                    if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, k) >= 0), None)
+        if key is None:
+            return stance()
+    kid = _find(ctx, m, "keyframe", key, "nominal.keyframe")
+    return [float(m.key_qpos[kid, a]) for a in qadr]
 
 
 def _joint_ranges(
@@ -841,202 +991,9 @@ def _joint_ranges(
     return tuple(ranges)
 
 
-class _Kinematics:
-    """MuJoCo forward kinematics in the base frame, for checking the legs against the spec.
-
-    :meth:`at` poses the model: qpos0, a free base at the origin and upright, the leg
-    joints (spec order) at the given angles. The other methods read the result in the
-    base frame.
-    """
-
-    def __init__(self, m: mujoco.MjModel, base: _Base, base_joints: str, qadr: list[int]):
-        self.m = m
-        self.d = mujoco.MjData(m)
-        self.base = base
-        self.free = base_joints == "free"
-        self.qadr = qadr
-
-    def at(self, qj: list[float]) -> None:
-        """Pose the model with the leg joints at ``qj`` (spec order) and run kinematics."""
-        d = self.d
-        d.qpos[:] = self.m.qpos0
-        if self.free:
-            d.qpos[list(self.base.qpos_adr)] = [0, 0, 0, 1, 0, 0, 0]
-        for a, q in zip(self.qadr, qj):
-            d.qpos[a] = q
-        mujoco.mj_kinematics(self.m, d)
-
-    def to_base(self, p: np.ndarray) -> np.ndarray:
-        """A world point in the base frame."""
-        b = self.base.body_id
-        return self.d.xmat[b].reshape(3, 3).T @ (p - self.d.xpos[b])
-
-    def axis(self, jid: int) -> np.ndarray:
-        """A joint's axis in the base frame."""
-        return self.d.xmat[self.base.body_id].reshape(3, 3).T @ self.d.xaxis[jid]
-
-    def anchor(self, jid: int) -> np.ndarray:
-        """A joint's anchor in the base frame."""
-        return self.to_base(self.d.xanchor[jid])
-
-    def geom(self, gid: int) -> np.ndarray:
-        """A geom's centre in the base frame."""
-        return self.to_base(self.d.geom_xpos[gid])
-
-
-class _LegFrames(typing.NamedTuple):
-    """Per leg: the hip position (base frame) and the sign of the pitch axis (+1: +y)."""
-
-    hip_positions: tuple[tuple[float, float, float], ...]
-    pitch_axis: tuple[int, ...]
-
-
-def _check_legs(
-    ctx: _Ctx,
-    kin: _Kinematics,
-    legs: list[_LegModel],
-    lg: _LegGeometryModel,
-    jpl: int,
-    joint_ids: list[int],
-    joint_names: list[str],
-    foot_geom_ids: tuple[int, ...],
-) -> _LegFrames:
-    """In the zero pose (all leg joints at 0) check each leg's joint axes and hip position
-    against the MJCF, and note where its effective geometry differs from ``leg_geometry``."""
-    kin.at([0.0] * (4 * jpl))
-    hip_positions: list[tuple[float, float, float]] = []
-    pitch_axis: list[int] = []
-    for i, (leg_name, leg) in enumerate(zip(LEG_NAMES, legs)):
-        jids = joint_ids[i * jpl:(i + 1) * jpl]
-        names = joint_names[i * jpl:(i + 1) * jpl]
-        pitch_axis.append(_pitch_sign(ctx, kin, leg_name, leg, jids, names))
-        if jpl == 3:
-            _check_abduction_axis(ctx, kin, leg_name, jids[0], names[0])
-        hp = _hip_position(ctx, kin, leg_name, leg, jids[0], names[0])
-        hip_positions.append(tuple(float(v) for v in hp))
-        _note_leg_geometry(ctx, kin, leg_name, jids, foot_geom_ids[i], hp, lg, jpl)
-    return _LegFrames(tuple(hip_positions), tuple(pitch_axis))
-
-
-def _pitch_sign(
-    ctx: _Ctx, kin: _Kinematics, leg_name: str, leg: _LegModel, jids: list[int], names: list[str]
-) -> int:
-    """+1 (-1) when the leg's pitch and knee joints both hinge about +y (-y) of the base.
-
-    A ``pitch_axis`` in the spec must agree.
-    """
-    pitch_j, knee_j = jids[-2], jids[-1]
-    ay_p, ay_k = kin.axis(pitch_j)[1], kin.axis(knee_j)[1]
-    if abs(abs(ay_p) - 1) > _AXIS_TOL or abs(abs(ay_k) - 1) > _AXIS_TOL or ay_p * ay_k < 0:
-        raise ctx.err(
-            f"legs.{leg_name}.joints",
-            f"pitch/knee joints {names[-2]!r}, "
-            f"{names[-1]!r} must both hinge about the body y axis "
-            f"(same direction) in the zero pose; their axes are "
-            f"{np.round(kin.axis(pitch_j), 3).tolist()}, "
-            f"{np.round(kin.axis(knee_j), 3).tolist()}",
-        )
-    mj_sign = 1 if ay_p > 0 else -1
-    if leg.pitch_axis is not None and leg.pitch_axis != mj_sign:
-        raise ctx.err(
-            f"legs.{leg_name}.pitch_axis",
-            f"value {leg.pitch_axis} contradicts the MJCF: joint "
-            f"{names[-2]!r} hinges about "
-            f"{'+' if mj_sign > 0 else '-'}y, i.e. pitch_axis {mj_sign} "
-            "(+1: axis 0 1 0, -1: axis 0 -1 0)",
-        )
-    return mj_sign
-
-
-def _check_abduction_axis(
-    ctx: _Ctx, kin: _Kinematics, leg_name: str, jid: int, jname: str
-) -> None:
-    """The first joint of a 3-joint leg hinges about the base x axis (noted if about -x)."""
-    ax0 = kin.axis(jid)
-    if abs(abs(ax0[0]) - 1) > _AXIS_TOL:
-        raise ctx.err(
-            f"legs.{leg_name}.joints",
-            f"first joint {jname!r} of a 3-joint leg must be the "
-            f"abduction joint about the body x axis; its axis is "
-            f"{np.round(ax0, 3).tolist()}",
-        )
-    if ax0[0] < 0:
-        ctx.notes.append(
-            f"{leg_name}: abduction joint axis is -x (our FK assumes +x); "
-            "abduction angles have the opposite sign"
-        )
-
-
-def _hip_position(
-    ctx: _Ctx, kin: _Kinematics, leg_name: str, leg: _LegModel, jid: int, jname: str
-) -> np.ndarray:
-    """The spec's hip_position, which must lie on the axis of the leg's first joint
-    ``jid``; by default that joint's anchor. Base frame."""
-    anchor = kin.anchor(jid)
-    if leg.hip_position is None:
-        return anchor
-    if len(leg.hip_position) != 3:
-        raise ctx.err(
-            f"legs.{leg_name}.hip_position",
-            f"expected [x, y, z], got {leg.hip_position}",
-        )
-    hp = np.array(leg.hip_position, dtype=float)
-    ax = kin.axis(jid)
-    off = (hp - anchor) - np.dot(hp - anchor, ax) * ax
-    if np.linalg.norm(off) > _POS_TOL:
-        raise ctx.err(
-            f"legs.{leg_name}.hip_position",
-            f"value {leg.hip_position} is not on the axis of joint "
-            f"{jname!r} (anchor {np.round(anchor, 5).tolist()}, axis "
-            f"{np.round(ax, 3).tolist()}); it is {np.linalg.norm(off):.4f} m off",
-        )
-    return hp
-
-
-def _note_leg_geometry(
-    ctx: _Ctx,
-    kin: _Kinematics,
-    leg_name: str,
-    jids: list[int],
-    foot_gid: int,
-    hp: np.ndarray,
-    lg: _LegGeometryModel,
-    jpl: int,
-) -> None:
-    """Note where the MJCF's leg (zero pose) differs from what our IK assumes: l1, l2
-    (sagittal projections), the foot's lateral offset, and a foot not below the hip."""
-    pitch_j, knee_j = jids[-2], jids[-1]
-    ya = kin.axis(pitch_j)
-    p_pitch, p_knee = kin.anchor(pitch_j), kin.anchor(knee_j)
-    p_foot = kin.geom(foot_gid)
-
-    def sag(v: np.ndarray) -> float:  # length of v's projection on the sagittal plane
-        return float(np.linalg.norm(v - np.dot(v, ya) * ya))
-
-    l1_eff, l2_eff = sag(p_knee - p_pitch), sag(p_foot - p_knee)
-    for nm, eff, val in (("l1", l1_eff, lg.l1), ("l2", l2_eff, lg.l2)):
-        if abs(eff - val) > _POS_TOL:
-            ctx.notes.append(
-                f"{leg_name}: leg_geometry.{nm}={val:g} but the MJCF gives {eff:.4f} m"
-            )
-    lat = float(p_foot[1] - hp[1])
-    d_spec = 0.0 if jpl == 2 else (lg.abduction_offset if leg_name in ("FL", "RL") else -lg.abduction_offset)
-    if abs(lat - d_spec) > _POS_TOL:
-        ctx.notes.append(
-            f"{leg_name}: foot is {lat:+.4f} m lateral of the hip in the zero pose, "
-            f"spec implies {d_spec:+.4f} m"
-        )
-    dx = p_foot[0] - hp[0]
-    if abs(dx) > 5 * _POS_TOL:
-        ctx.notes.append(
-            f"{leg_name}: in the zero pose the foot is {dx:+.4f} m ahead of the hip "
-            "(our FK assumes the straight leg hangs below the hip): IK is approximate"
-        )
-
-
 def _nominal_heights(
     ctx: _Ctx,
-    kin: _Kinematics,
+    kin: leg_mapping.Kinematics,
     nom: _NominalModel,
     q_nom: list[float],
     jpl: int,
@@ -1076,85 +1033,139 @@ def _nominal_heights(
     return z_base, base_height
 
 
-def _nominal_qpos(kin: _Kinematics, q_nom: list[float], base_height: float) -> tuple[float, ...]:
+def _nominal_qpos(kin: leg_mapping.Kinematics, base: _Base, q_nom: list[float],
+                  base_height: float) -> tuple[float, ...]:
     """The full nominal qpos: base at x=y=0, upright, ``base_height`` above the floor."""
     kin.at(q_nom)
-    m, d, adr = kin.m, kin.d, kin.base.qpos_adr
-    if kin.free:
+    m, d, adr = kin.m, kin.d, base.qpos_adr
+    if base.kind == "free":
         d.qpos[list(adr)] = [0, 0, base_height, 1, 0, 0, 0]
     else:
         ax_, az_, ap_ = adr
         d.qpos[ap_] = 0.0
         mujoco.mj_kinematics(m, d)
-        base_pos = d.xpos[kin.base.body_id]
+        base_pos = d.xpos[base.body_id]
         d.qpos[ax_] += -base_pos[0]
         d.qpos[az_] += base_height - base_pos[2]
     return tuple(float(v) for v in d.qpos)
+
+
+def _knee_signs(models: list[leg_mapping.LegModel], q_nom: list[float], jpl: int) -> tuple[int, ...]:
+    """Per leg, the sign of the leg-model knee angle at the nominal stance: the IK branch
+    that matches it (ANYmal's hind knees bend the other way)."""
+    return tuple(
+        1 if model.to_model(q_nom[i * jpl:(i + 1) * jpl])[-1] > 0 else -1
+        for i, model in enumerate(models)
+    )
+
+
+class _Gains(typing.NamedTuple):
+    kp: tuple[float, ...]
+    kd: tuple[float, ...]
+    suggested_kp: tuple[float, ...]
+    suggested_kd: tuple[float, ...]
+
+
+def _pd_gains(ctx: _Ctx, m: mujoco.MjModel, sm: _SpecModel, load: gains.StanceLoad,
+              torque: tuple[float, ...], joint_names: list[str], jpl: int) -> _Gains:
+    """The spec's PD gains (broadcast), or the suggested ones; warnings for gains the
+    explicit PD cannot integrate or torque limits the stance load uses up."""
+    dt = float(m.opt.timestep)
+    kp_s, kd_s = gains.suggest_gains(load, dt, jpl)
+    if sm.pd_gains is None:
+        kp, kd = kp_s, kd_s
+        ctx.info.append(f"pd_gains not given: suggested kp {_per_leg_text(kp, jpl)}, kd "
+                        f"{_per_leg_text(kd, jpl)} (quad_jax.gains)")
+    else:
+        kp = _broadcast(ctx, "pd_gains.kp", sm.pd_gains.kp, jpl, positive=False)
+        kd = _broadcast(ctx, "pd_gains.kd", sm.pd_gains.kd, jpl, positive=False)
+    warnings = gains.gain_warnings(kp, kd, torque, load, dt, joint_names)
+    if warnings and sm.pd_gains is not None:
+        warnings[-1] += (f" (suggested: kp {_per_leg_text(kp_s, jpl)}, kd "
+                         f"{_per_leg_text(kd_s, jpl)})")
+    ctx.notes.extend(warnings)
+    return _Gains(kp, kd, kp_s, kd_s)
+
+
+def _per_leg_text(values: tuple[float, ...], jpl: int) -> str:
+    """One leg's values, as a YAML list (all legs share them) or all values."""
+    legs = {tuple(values[i * jpl:(i + 1) * jpl]) for i in range(4)}
+    shown = values[:jpl] if len(legs) == 1 else values
+    return "[" + ", ".join(f"{v:g}" for v in shown) + "]"
 
 
 def _build(path: Path, sm: _SpecModel) -> Robot:
     """Check a validated spec against its MJCF and resolve it into a :class:`Robot`.
 
     A sequence of steps, each of which raises :class:`RobotSpecError` at the first
-    problem it finds (so with several problems, the earliest step's is reported): scalar
-    spec values, the MJCF, the base, the leg joints and their actuators, PD gains and
-    torque limits, the conversion of the actuators into torque motors (in place, logged),
-    feet, imu and floor, the nominal joint angles, the legs' kinematics in the zero pose,
-    and the nominal stance. The notes (non-fatal warnings) are logged at the end.
+    problem it finds (so with several problems, the earliest step's is reported): the
+    MJCF, the base, the leg joints and their actuators, torque limits, the conversion of
+    the actuators into torque motors (in place), feet, imu and floor, the preparation for
+    MJX, each leg's model derived from the MJCF, the nominal stance, the leg models'
+    check against MuJoCo's FK, and the PD gains. The notes (warnings) and the changes
+    made are logged at the end.
     """
     ctx = _Ctx(path)
-    lg = sm.leg_geometry
-    jpl = _joints_per_leg(ctx, lg)
-    _check_timestep(ctx, sm.timestep)
+    legs = [getattr(sm.legs, n) for n in LEG_NAMES]
+    jpl = _joints_per_leg(ctx, legs, sm.leg_geometry)
     m = _load_mjcf(ctx, sm)
     base = _resolve_base(ctx, m, sm)
-    legs = [getattr(sm.legs, n) for n in LEG_NAMES]
     joint_ids, joint_names = _resolve_leg_joints(ctx, m, legs, jpl)
     act_ids = _resolve_actuators(ctx, m, joint_ids, joint_names)
-    kp = _broadcast(ctx, "pd_gains.kp", sm.pd_gains.kp, jpl, positive=False)
-    kd = _broadcast(ctx, "pd_gains.kd", sm.pd_gains.kd, jpl, positive=False)
     torque = _torque_limits(ctx, m, sm.torque_limits, jpl, joint_names, act_ids)
     converted = _convert_actuators(ctx, m, joint_names, act_ids, torque)
     feet = _resolve_feet(ctx, m, legs)
-    imu_site_id = _imu_site(m)
     floor_id = _floor_geom(ctx, m)
+    prepared = _prepare(ctx, m, sm, feet, floor_id)
     qadr = [int(m.jnt_qposadr[j]) for j in joint_ids]
-    q_nom = _nominal_joint_angles(ctx, m, sm.nominal, jpl, qadr)
+    kin = leg_mapping.Kinematics(m, base.body_id,
+                                 base.qpos_adr if base.kind == "free" else None, qadr)
+    leg_joints = _leg_joints(legs, joint_ids, joint_names, feet, jpl)
+    models = [leg_mapping.derive_leg(kin, leg, ctx.err) for leg in leg_joints]
+    geometry = _shared_geometry(ctx, models, sm.leg_geometry, jpl)
+    nominal = sm.nominal or _NominalModel()
+    q_nom = _nominal_joint_angles(ctx, m, nominal, jpl, qadr,
+                                  lambda: _default_stance(ctx, models, geometry, jpl))
     ranges = _joint_ranges(ctx, m, joint_ids, joint_names, q_nom)
-    kin = _Kinematics(m, base, sm.base_joints, qadr)
-    frames = _check_legs(ctx, kin, legs, lg, jpl, joint_ids, joint_names, feet.geom_ids)
-    z_base, base_height = _nominal_heights(
-        ctx, kin, sm.nominal, q_nom, jpl, frames.hip_positions, feet
-    )
-    nominal_qpos = _nominal_qpos(kin, q_nom, base_height)
-    knee_sign = tuple(1 if q_nom[i * jpl + jpl - 1] > 0 else -1 for i in range(4))
+    fk_error = leg_mapping.check_forward_kinematics(
+        kin, leg_joints, models, leg_mapping.check_poses(np.array(q_nom), list(ranges)), ctx.err)
+    hip_positions = tuple(mdl.hip_position for mdl in models)
+    z_base, base_height = _nominal_heights(ctx, kin, nominal, q_nom, jpl, hip_positions, feet)
+    nominal_qpos = _nominal_qpos(kin, base, q_nom, base_height)
+    load = gains.stance_load(m, nominal_qpos, [int(m.jnt_dofadr[j]) for j in joint_ids],
+                             feet.geom_ids, jpl)
+    pd = _pd_gains(ctx, m, sm, load, torque, joint_names, jpl)
+    for line in tuple(ctx.info) + tuple(f"prepared for MJX: {c}" for c in prepared):
+        log.info("%s: %s", path.name, line)
     for note in ctx.notes:
         log.warning("%s: %s", path.name, note)
 
     spec = RobotSpec(
-        name=sm.name,
+        name=sm.name or path.stem,
         mjcf_path=ctx.mjcf_path,
-        base_body=sm.base_body,
-        base_joints=sm.base_joints,
+        base_body=base.name,
+        base_joints=base.kind,
         leg_names=LEG_NAMES,
         joint_names=tuple(joint_names),
         joints_per_leg=jpl,
         foot_geoms=feet.geom_names,
         foot_sites=feet.site_names,
-        hip_positions=frames.hip_positions,
-        pitch_axis=frames.pitch_axis,
-        l1=float(lg.l1),
-        l2=float(lg.l2),
-        abduction_offset=None if lg.abduction_offset is None else float(lg.abduction_offset),
-        kp=kp,
-        kd=kd,
+        hip_positions=hip_positions,
+        pitch_axis=tuple(mdl.pitch_axis for mdl in models),
+        l1=geometry.l1,
+        l2=geometry.l2,
+        abduction_offset=geometry.abduction_offset,
+        kp=pd.kp,
+        kd=pd.kd,
         torque_limits=torque,
         nominal_z_base=z_base,
         nominal_joint_angles=tuple(q_nom),
         nominal_base_height=base_height,
         timestep=float(m.opt.timestep),
         joint_ranges=ranges,
-        knee_sign=knee_sign,
+        knee_sign=_knee_signs(models, q_nom, jpl),
+        joint_sign=tuple(s for mdl in models for s in mdl.joint_sign),
+        joint_offset=tuple(o for mdl in models for o in mdl.joint_offset),
     )
     return Robot(
         spec=spec,
@@ -1171,10 +1182,15 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
         base_joint_names=base.joint_names,
         base_qpos_adr=base.qpos_adr,
         base_qvel_adr=base.qvel_adr,
-        imu_site_id=imu_site_id,
+        imu_site_id=_imu_site(m),
         floor_geom_id=int(floor_id),
         nominal_qpos=nominal_qpos,
         total_mass=float(np.sum(m.body_mass)),
         converted_actuators=converted,
+        prepared=prepared,
         notes=tuple(ctx.notes),
+        fk_error=fk_error,
+        suggested_kp=pd.suggested_kp,
+        suggested_kd=pd.suggested_kd,
+        stance_load=load,
     )

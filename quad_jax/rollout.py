@@ -273,7 +273,8 @@ class Simulator:
         self.settled_data = settle(robot, config.settle_time)[0]
         self.init_data = mjx.put_data(self.mj_model, self.settled_data, impl="jax")
         self.geometry = LegGeometry(spec.l1, spec.l2, spec.abduction_offset,
-                                    tuple(spec.pitch_axis), tuple(spec.knee_sign))
+                                    tuple(spec.pitch_axis), tuple(spec.knee_sign),
+                                    tuple(spec.joint_sign), tuple(spec.joint_offset))
         self.physics_dt = float(self.mj_model.opt.timestep)
         self.control_dt = self.physics_dt * config.control_decimation
         self.num_steps = max(1, int(round(config.duration / self.control_dt)))

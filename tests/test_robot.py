@@ -368,4 +368,11 @@ def test_fixture_loads_converts_and_stands(name: str, caplog):
     if name == "anymal_c":
         assert s.foot_geoms == ("RF_SHANK:sphere", "LF_SHANK:sphere", "RH_SHANK:sphere", "LH_SHANK:sphere")
         assert s.knee_sign == (-1, -1, 1, 1)
+    # the leg geometry derived from the MJCF, exact against MuJoCo's FK
+    geometry = {"go2": (0.213, 0.213, 0.0955), "anymal_c": (0.285, 0.3275, 0.1972),
+                "go1_playground": (0.213, 0.213, 0.08)}[name]
+    assert (s.l1, s.l2, s.abduction_offset) == pytest.approx(geometry, abs=1e-4)
+    assert robot.fk_error < 1e-5
+    assert not [n for n in robot.notes if n.startswith(("pd_gains", "torque_limits"))]
+    assert s.timestep == 0.004
     assert_stands(robot, 1.0, tol=0.03)
