@@ -1,4 +1,5 @@
-# Default gait optimisation: the `planar` robot's trot optimised for a commanded 1.0 m/s.
+# Default gait optimisation: the `planar` robot's trot optimised for a commanded 1.0 m/s
+# (its walking speed; with --robot SPEC.yaml, that robot's).
 # `quad-jax optimize` without --config uses exactly these values.
 # Any key can be overridden from the command line: --set optimizer.iterations=80
 robot: planar
@@ -31,7 +32,7 @@ search_space:
   bounds: {}             # robot-scaled defaults; e.g. step_time: [0.25, 0.8]
 
 objective:
-  target_speed: 1.0      # m/s
+  target_speed: null     # m/s; null: the robot's walking speed sqrt(0.23 g z_base) (planar: 1.0)
   weights: {speed: 50.0, cost_of_transport: 3.0, stability: 2.0, height: 20.0,
             slip: 0.5, torque_saturation: 2.0, fall: 5.0, drift: 1.0}
 

@@ -141,11 +141,14 @@ def experiment_config(args):
     ``--robot`` and ``--speed`` override the config only when given, so
     ``--config configs/optimize_trot_go1.yaml`` alone runs go1 at its 0.8 m/s.
     """
+    from quad_jax.optimize import with_robot_speed
     from quad_jax.optimize_config import load_optimize_config
+    from quad_jax.robot import load_robot
 
     base = list(args.set) + ([f"robot={args.robot}"] if args.robot else [])
     speed = [f"objective.target_speed={args.speed}"] if args.speed is not None else []
-    return load_optimize_config(args.config, base + speed), base
+    cfg = load_optimize_config(args.config, base + speed)
+    return with_robot_speed(cfg, load_robot(cfg.robot)), base
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -477,6 +477,7 @@ def run_optimization(cfg: OptimizeConfig, out_dir, resume: bool = False, progres
     cfg = with_device_count(cfg)
     check_run_folder(out_dir, resume, force)
     opt = build_optimizer(cfg, robot)
+    cfg = opt.cfg  # with the robot's defaults filled in
     check_optimizer_memory(opt)
     ckpt = out_dir / CHECKPOINT_NAME
     start = opt.load_checkpoint(ckpt) if resume else (opt.init_state(), [])
@@ -529,6 +530,7 @@ def _finish(info: _RunInfo, opt: GaitOptimizer, state, history, guard, progress:
     finite = _is_finite_result(verification["best"])
     summary = _summary(cfg, state, history, verification, objectives, index, best, native,
                        plan, info.quick, finite)
+    summary["robot_model"] = robot_model_record(opt.sim.robot)
     if finite:
         best_np = jax.tree.map(np.asarray, best)
         guard.commit(_stop_writer(info, opt, state, history, best_np, "plots", summary))
@@ -593,6 +595,17 @@ def _stop_writer(info: _RunInfo, opt: GaitOptimizer, state, history, best, stage
                 "continue with --resume")
 
     return write
+
+
+def robot_model_record(robot) -> dict:
+    """What loading the robot derived, changed and warned about (for summary.json)."""
+    spec = robot.spec
+    return {"prepared_for_mjx": list(robot.prepared),
+            "converted_actuators": len(robot.converted_actuators),
+            "warnings": list(robot.notes), "timestep": spec.timestep,
+            "kp": list(spec.kp), "kd": list(spec.kd), "torque_limits": list(spec.torque_limits),
+            "l1": spec.l1, "l2": spec.l2, "abduction_offset": spec.abduction_offset,
+            "kinematic_check_error_m": robot.fk_error}
 
 
 def _training_summary(cfg: OptimizeConfig, state, history, best) -> dict:
@@ -661,6 +674,9 @@ _EVALUATION_UNITS = {
 }
 SUMMARY_UNITS = {
     "commanded_speed": "m/s", "rollouts": "count (simulated rollouts charged)",
+    "robot_model.timestep": "s", "robot_model.kp": "N m/rad", "robot_model.kd": "N m s/rad",
+    "robot_model.torque_limits": "N m", "robot_model.l1": "m", "robot_model.l2": "m",
+    "robot_model.abduction_offset": "m", "robot_model.kinematic_check_error_m": "m",
     "wall_time_s": "s", "objectives.*": "1 (weighted cost, lower is better)",
     **{f"evaluation.{k}": u for k, u in _EVALUATION_UNITS.items()},
     **{f"initial_gait_evaluation.{k}": u for k, u in _EVALUATION_UNITS.items()},

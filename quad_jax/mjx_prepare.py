@@ -37,7 +37,8 @@ def prepare_for_mjx(m: mujoco.MjModel, feet: tuple[int, ...], floor: int,
     if m.opt.cone != mujoco.mjtCone.mjCONE_PYRAMIDAL:
         m.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
         changes.append("friction cones: elliptic -> pyramidal")
-    for name, value in (("iterations", SOLVER_ITERATIONS), ("ls_iterations", LS_ITERATIONS)):
+    for name, value in (("iterations", SOLVER_ITERATIONS), ("ls_iterations", LS_ITERATIONS),
+                        ("noslip_iterations", 0)):  # MJX has no noslip solver
         if getattr(m.opt, name) != value:
             changes.append(f"solver {name} {getattr(m.opt, name)} -> {value}")
             setattr(m.opt, name, value)

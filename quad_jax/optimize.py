@@ -263,6 +263,14 @@ def initial_gait(sim: Simulator, cfg: OptimizeConfig) -> GaitParams:
     return sim.default_gait(g.name, **overrides)
 
 
+def with_robot_speed(cfg: OptimizeConfig, robot) -> OptimizeConfig:
+    """``cfg`` with an unset ``objective.target_speed`` set to the robot's walking speed."""
+    if cfg.objective.target_speed is not None:
+        return cfg
+    objective = cfg.objective.model_copy(update={"target_speed": robot.spec.walking_speed})
+    return cfg.model_copy(update={"objective": objective})
+
+
 def objective_from_config(cfg: OptimizeConfig) -> Objective:
     return Objective(cfg.objective.target_speed,
                      cfg.objective.weights)
@@ -289,8 +297,8 @@ class GaitOptimizer:
     """
 
     def __init__(self, cfg: OptimizeConfig, robot=None):
-        self.cfg = cfg
         self.sim = build_simulator(cfg, robot=robot)
+        self.cfg = cfg = with_robot_speed(cfg, self.sim.robot)
         self.start_gait = initial_gait(self.sim, cfg)
         self.space = SearchSpace(self.start_gait, self.sim.geometry, default_bounds(self.sim, cfg),
                                  tuple(cfg.search_space.optimise))

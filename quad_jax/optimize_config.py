@@ -10,7 +10,7 @@ ask for more rollouts than a machine holds.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Optional
 
 import yaml
 from pydantic import Field, field_validator, model_validator
@@ -134,7 +134,8 @@ class SearchSection(StrictModel):
 
 
 class ObjectiveSection(StrictModel):
-    target_speed: float = Field(1.0, gt=0.0, le=10.0)
+    # m/s; None: the robot's walking speed (RobotSpec.walking_speed, planar: 1.0)
+    target_speed: Optional[float] = Field(None, gt=0.0, le=10.0)
     weights: ObjectiveWeights = ObjectiveWeights()
 
 

@@ -1,55 +1,18 @@
 """Robot specs: load, validate and resolve a quadruped model for quad_jax.
 
-A robot is an MJCF file plus a small YAML *robot spec* that says which joints form which
-leg (in the fixed order FR, FL, RR, RL), where the feet are, the leg geometry used by our
-IK, PD gains, torque limits and the nominal stance. :func:`load_robot` reads the spec,
-validates it against the MJCF (with error messages that name the file, the field, the
-value and what is allowed), resolves every index once, and converts any servo actuators
-of the controlled joints into plain torque motors, because quad_jax computes the PD
-torques itself (in JAX).
+A robot is an MJCF file plus a small YAML *robot spec*. The MJCF is the source of truth:
+the spec names only what cannot be derived, which joints form each leg (in the fixed
+order FR, FL, RR, RL) and which geom (or body) is its foot, plus optional settings and
+checks. :func:`load_robot` reads the spec, validates it against the MJCF (errors name
+the file, the field, the value and what is allowed), resolves every index once, converts
+the leg actuators into plain torque motors (quad_jax computes the PD torques itself, in
+JAX), prepares the model for MJX (:mod:`quad_jax.mjx_prepare`), derives each leg's model
+and checks it against MuJoCo's kinematics (:mod:`quad_jax.leg_mapping`), and suggests PD
+gains (:mod:`quad_jax.gains`). The schema, with every key, is in ``docs/robots.md``.
 
 Built-ins: ``load_robot("planar")`` (the seed tutorial's 8-joint robot, base constrained
 to the sagittal plane) and ``load_robot("go1")`` (a Go1-class 12-joint robot). Any other
 argument is a path to a user YAML spec.
-
-YAML schema (every key is checked; unknown keys are errors)::
-
-    name: go2                       # str
-    mjcf: ../models/go2_scene.xml   # str, path relative to this YAML file
-    base_body: base                 # body name in the MJCF
-    base_joints: free               # free | planar (slide x, slide z, hinge about y)
-    legs:                           # exactly FR, FL, RR, RL
-      FR:
-        joints: [FR_hip_joint, FR_thigh_joint, FR_calf_joint]   # 2 (pitch, knee) or
-                                    # 3 (abduction, pitch, knee) hinge joints
-        foot_geom: FR               # collision geom of the foot (a sphere), or instead
-        foot_body: FR_calf          #   the body that holds it: its colliding sphere is used
-                                    #   (for models whose foot geoms have no name)
-        foot_site: FR_foot          # optional site on the foot (all legs or none)
-        hip_position: [0.19, -0.05, 0]  # optional, body frame; default = anchor of the
-                                    #   leg's first joint; must lie on that joint's axis
-        pitch_axis: 1               # optional; +1: pitch hinges about +y (Go1/Menagerie),
-                                    #   -1: about -y (seed tutorial). Default: read from the
-                                    #   MJCF; if given it must match the MJCF.
-      FL: {...}
-      RR: {...}
-      RL: {...}
-    leg_geometry:
-      l1: 0.213                     # > 0, pitch joint -> knee joint (effective, sagittal)
-      l2: 0.213                     # > 0, knee joint -> foot centre
-      abduction_offset: 0.08        # >= 0 for 3-joint legs (+ for left legs, - for right);
-                                    #   null (or omitted) for 2-joint planar legs
-    pd_gains:
-      kp: [40, 50, 50]              # number, or one per leg joint (broadcast to all legs),
-      kd: [1.0, 1.5, 1.5]           #   or one per joint (4 x joints_per_leg, FR FL RR RL)
-    torque_limits: [23.7, 23.7, 35.55]  # same shapes; optional: default = the actuator's
-                                    #   ctrlrange (motors) or forcerange (servos)
-    nominal:                        # stance used to reset the robot and as IK reference
-      joint_angles: [0, 0.9, -1.8]  # per leg joint (broadcast) or all joints; or instead
-      keyframe: home                #   take them from this MJCF keyframe
-      z_base: 0.2648                # optional: hip-to-foot-centre height (z down); default
-                                    #   computed by MuJoCo FK; if given it must match it
-    timestep: 0.004                 # optional: overrides the MJCF's option timestep
 
 Per-joint lists in the spec and in :class:`RobotSpec` are in *spec joint order*: FR's
 joints, then FL, RR, RL. ``Robot.qpos_joint_adr`` / ``qvel_joint_adr`` / ``actuator_ids``

@@ -242,3 +242,30 @@ def test_suggested_gains_stand_every_robot_without_warnings(go1):
         assert robot.suggested_kp[0] == pytest.approx(max(robot.stance_load.torque) / 0.1, rel=0.1)
     result = stand_test(go1, seconds=0.5)
     assert result["finite"] and result["sag_m"] < 0.03 and result["upright"] > 0.99
+
+
+def _mesh_calves(mj):
+    """Calves whose only geom besides the foot is a colliding mesh (an inline box)."""
+    mesh = mj.add_mesh()
+    mesh.name = "calf_mesh"
+    mesh.uservert = [c for x in (-0.01, 0.01) for y in (-0.01, 0.01) for z in (0.0, -0.2)
+                     for c in (x, y, z)]
+    for leg in LEG_NAMES:
+        for geom in mj.body(f"{leg}_calf").geoms:
+            if geom.type == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                geom.type, geom.meshname = mujoco.mjtGeom.mjGEOM_MESH, "calf_mesh"
+                geom.fromto = [math.nan] * 6
+                geom.contype = geom.conaffinity = 1
+
+
+def test_mesh_legs_with_sphere_feet_load_for_mjx(tmp_path):
+    from quad_jax.robot import mjx_model
+
+    robot = load_robot(_variant(tmp_path, _mesh_calves))
+    m = robot.mj_model
+    meshes = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
+    assert len(meshes) == 4 and not any(m.geom_contype[g] or m.geom_conaffinity[g]
+                                        for g in meshes)
+    assert "4 geoms no longer collide" in robot.prepared[0]
+    model = mjx_model(robot)  # MJX takes the mesh (its collisions are off)
+    assert model.ngeom == m.ngeom
