@@ -98,6 +98,9 @@ def summarize_verification(costs, metrics, target_speed: float) -> dict:
         "roll_rms": float(np.mean(m["roll_rms"])),
         "pitch_rms": float(np.mean(m["pitch_rms"])),
         "foot_slip": float(np.mean(m["foot_slip"])),
+        # the heading the open-loop gait loses (pushes, uneven friction) costs forward speed
+        "mean_abs_yaw_drift": float(np.mean(np.abs(m["yaw_drift"]))),
+        "max_abs_yaw_drift": float(np.max(np.abs(m["yaw_drift"]))),
         "max_torque_fraction": float(np.max(m["max_torque_fraction"])),
         "objective": float(np.mean(np.asarray(costs, dtype=float))),
         "tracks_within_5_percent": bool(abs(np.mean(v) - target_speed) <= 0.05 * target_speed),

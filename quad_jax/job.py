@@ -153,17 +153,21 @@ def selection_candidates(opt: GaitOptimizer, state, count: int | None = None) ->
         archive's filled slots (best training value first), then the final population
         (whose candidates have no training value since their last update), then the
         archive's empty slots.
+
+    The candidates are host (NumPy) arrays, so the selection runs on one device whatever
+    the training's sharding: sharded over several CPU host devices, MJX rollouts of
+    12-joint robots deadlock in jaxlib's batched LAPACK Cholesky (see
+    :data:`quad_jax.parallel.CPU_MAX_ROWS_PER_DEVICE`) at batch sizes the planar robot runs.
     """
     if count is None:
-        return opt.candidates(state)
+        return jax.tree.map(np.asarray, opt.candidates(state))
     values = np.asarray(state.archive_value)
     order = np.argsort(values, kind="stable")
     filled, empty = order[np.isfinite(values[order])], order[~np.isfinite(values[order])]
 
     def stack(a, p):
         a = np.asarray(a)
-        return jnp.concatenate([jnp.asarray(a[filled]), jnp.asarray(p), jnp.asarray(a[empty])],
-                               0)[:count]
+        return np.concatenate([a[filled], np.asarray(p), a[empty]], 0)[:count]
 
     return jax.tree.map(stack, state.archive_theta, state.theta)
 
@@ -670,6 +674,7 @@ _EVALUATION_UNITS = {
     "worst_speed_error_fraction": "1 (of commanded_speed)",
     "cost_of_transport": "1 (energy / (m g distance))", "cost_of_transport_median": "1",
     "roll_rms": "rad", "pitch_rms": "rad", "foot_slip": "m/s",
+    "mean_abs_yaw_drift": "rad (mean yaw over the measured time)", "max_abs_yaw_drift": "rad",
     "max_torque_fraction": "1 (of the torque limit)", "objective": "1 (weighted cost)",
 }
 SUMMARY_UNITS = {

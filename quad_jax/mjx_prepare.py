@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import mujoco
 
-__all__ = ["CONTROL_TIMESTEP", "SOLVER_ITERATIONS", "LS_ITERATIONS", "prepare_for_mjx"]
+__all__ = ["CONTROL_TIMESTEP", "SOLVER_ITERATIONS", "LS_ITERATIONS", "prepare_for_mjx",
+           "unprepared_settings"]
 
 CONTROL_TIMESTEP = 0.004  # s: the physics and PD rate of prepared models (250 Hz)
 SOLVER_ITERATIONS = 1
@@ -74,3 +75,22 @@ def _collisions(m: mujoco.MjModel, colliding: tuple[int, ...], floor: int) -> st
         return (f"collisions: {len(dropped)} geoms no longer collide; only the "
                 f"{len(colliding)} feet/kept geoms touch the floor{pairs}")
     return f"collision bits: the feet/kept geoms touch the floor only{pairs}" if changed else ""
+
+
+def unprepared_settings(m: mujoco.MjModel, feet: tuple[int, ...], floor: int) -> list[str]:
+    """What :func:`prepare_for_mjx` would change that costs MJX speed or gradients (for a
+    warning when a model is kept as it is)."""
+    out = []
+    others = [g for g in range(m.ngeom) if g != floor and g not in feet
+              and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    if others:
+        out.append(f"{len(others)} colliding geoms besides the feet")
+    if m.opt.cone != mujoco.mjtCone.mjCONE_PYRAMIDAL:
+        out.append("elliptic friction cones")
+    if m.opt.iterations != SOLVER_ITERATIONS:
+        out.append(f"{m.opt.iterations} solver iterations (first-order gradients need "
+                   f"{SOLVER_ITERATIONS})")
+    if m.opt.timestep < CONTROL_TIMESTEP:
+        out.append(f"timestep {m.opt.timestep:g} s ({CONTROL_TIMESTEP / m.opt.timestep:.1f}x "
+                   "the steps per simulated second)")
+    return out

@@ -29,8 +29,9 @@ BATCH_AXIS = "batch"
 # jaxlib 0.10.2's batched LAPACK Cholesky (two per mjx.step) splits its batch over XLA's
 # intra-op thread pool and blocks a pool thread until the pieces are done; with several
 # CPU host devices running at once every pool thread can end up waiting: measured, a
-# sharded forward rollout of 1024 gaits on 2 host devices (512 per device) hangs, 512
-# (256 per device) runs.
+# sharded forward rollout of 1024 planar gaits on 2 host devices (512 per device) hangs,
+# 512 (256 per device) runs; for 12-joint robots (larger mass matrices) far smaller batches
+# hang (go1: 384 rows, 192 per device), so the final selection runs on one device.
 CPU_MAX_ROWS_PER_DEVICE = 256
 
 

@@ -34,7 +34,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict
 
 from quad_jax import gains, leg_mapping
-from quad_jax.mjx_prepare import prepare_for_mjx
+from quad_jax.mjx_prepare import prepare_for_mjx, unprepared_settings
 from quad_jax.yaml_io import ConfigError, read_yaml, validate
 
 __all__ = [
@@ -813,7 +813,8 @@ def _floor_geom(ctx: _Ctx, m: mujoco.MjModel) -> int:
         if m.geom_bodyid[g] == 0 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE
     ]
     if not planes:
-        raise ctx.err("mjcf", f"{ctx.mjcf_name} has no floor (a plane geom in worldbody)")
+        raise ctx.err("mjcf", f"{ctx.mjcf_name} has no floor (a plane geom in worldbody); "
+                              "give the scene file that adds one (e.g. Menagerie's scene.xml)")
     return planes[0]
 
 
@@ -827,6 +828,10 @@ def _prepare(ctx: _Ctx, m: mujoco.MjModel, sm: _SpecModel, feet: _Feet, floor: i
             raise ctx.err("keep_collisions", "only applies with prepare_for_mjx: true")
         if sm.timestep is not None:
             m.opt.timestep = float(sm.timestep)
+        costly = unprepared_settings(m, feet.geom_ids, floor)
+        if costly:
+            ctx.notes.append("prepare_for_mjx is false and the model has " + ", ".join(costly)
+                             + ": MJX rollouts will be slow (quad-jax robot check times them)")
         return ()
     keep = tuple(_find(ctx, m, "geom", g, "keep_collisions") for g in sm.keep_collisions)
     return prepare_for_mjx(m, feet.geom_ids, floor, keep, sm.timestep)
@@ -882,26 +887,35 @@ def _shared_geometry(ctx: _Ctx, models: list[leg_mapping.LegModel],
     return _Geometry(**values)
 
 
-def _default_stance(ctx: _Ctx, models: list[leg_mapping.LegModel], geometry: _Geometry,
-                    jpl: int) -> list[float]:
+def _default_stance(ctx: _Ctx, m: mujoco.MjModel, joint_ids: list[int],
+                    models: list[leg_mapping.LegModel], geometry: _Geometry) -> list[float]:
     """Joint angles with each foot :data:`DEFAULT_STANCE_DEPTH` of the leg's reach below
-    its hip, knee bent negative (the tutorial's convention)."""
+    its hip: the knee bent negative (the tutorial's convention) unless only the other
+    bend lies within the joints' ranges."""
     from quad_jax import kinematics
 
+    jpl = len(models[0].joint_sign)
     depth = DEFAULT_STANCE_DEPTH * (geometry.l1 + geometry.l2)
-    q = []
-    for name, model in zip(LEG_NAMES, models):
-        if jpl == 3:
-            foot = np.array([0.0, model.lateral_offset, depth])
-            q_leg = kinematics.spatial_inverse_kinematics(
-                foot, geometry.l1, geometry.l2, model.lateral_offset, model.pitch_axis)
-        else:
-            q_leg = kinematics.inverse_kinematics(0.0, depth, geometry.l1, geometry.l2,
-                                                  model.pitch_axis)
-        sign, offset = np.asarray(model.joint_sign), np.asarray(model.joint_offset)
-        q += (sign * np.asarray(q_leg, dtype=float) + offset).tolist()
+    q: list[float] = []
+    for i, model in enumerate(models):
+        jids = joint_ids[i * jpl:(i + 1) * jpl]
+        for knee in (-1, 1):
+            if jpl == 3:
+                q_leg = kinematics.spatial_inverse_kinematics(
+                    np.array([0.0, model.lateral_offset, depth]), geometry.l1, geometry.l2,
+                    model.lateral_offset, model.pitch_axis, knee)
+            else:
+                q_leg = kinematics.inverse_kinematics(0.0, depth, geometry.l1, geometry.l2,
+                                                      model.pitch_axis, knee)
+            angles = np.asarray(model.joint_sign) * np.asarray(q_leg, dtype=float) \
+                + np.asarray(model.joint_offset)
+            inside = all(not m.jnt_limited[j] or m.jnt_range[j, 0] <= a <= m.jnt_range[j, 1]
+                         for j, a in zip(jids, angles))
+            if inside:
+                break
+        q += angles.tolist()
     ctx.info.append(f"nominal stance not given and no 'home'/'standing' keyframe: feet "
-                    f"{depth:.3f} m below the hips, knees bent negative")
+                    f"{depth:.3f} m below the hips")
     return q
 
 
@@ -1088,7 +1102,7 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
     geometry = _shared_geometry(ctx, models, sm.leg_geometry, jpl)
     nominal = sm.nominal or _NominalModel()
     q_nom = _nominal_joint_angles(ctx, m, nominal, jpl, qadr,
-                                  lambda: _default_stance(ctx, models, geometry, jpl))
+                                  lambda: _default_stance(ctx, m, joint_ids, models, geometry))
     ranges = _joint_ranges(ctx, m, joint_ids, joint_names, q_nom)
     fk_error = leg_mapping.check_forward_kinematics(
         kin, leg_joints, models, leg_mapping.check_poses(np.array(q_nom), list(ranges)), ctx.err)

@@ -201,6 +201,10 @@ def test_prepare_for_mjx_false_keeps_the_model(tmp_path):
     m = robot.mj_model
     assert robot.prepared == ()
     assert (m.opt.iterations, m.opt.cone) == (100, mujoco.mjtCone.mjCONE_ELLIPTIC)
+    warning = next(n for n in robot.notes if n.startswith("prepare_for_mjx is false"))
+    for part in ("colliding geoms besides the feet", "elliptic", "100 solver iterations",
+                 "timestep 0.002 s (2.0x"):
+        assert part in warning, warning
     assert sum(bool(m.geom_contype[g]) for g in range(m.ngeom)) == m.ngeom
 
 
@@ -237,7 +241,6 @@ def test_suggested_gains_stand_every_robot_without_warnings(go1):
 
     planar = load_robot("planar")
     for robot in (planar, go1):
-        s = robot.spec
         assert not [n for n in robot.notes if n.startswith("pd_gains")]
         assert robot.suggested_kp[0] == pytest.approx(max(robot.stance_load.torque) / 0.1, rel=0.1)
     result = stand_test(go1, seconds=0.5)
@@ -269,3 +272,17 @@ def test_mesh_legs_with_sphere_feet_load_for_mjx(tmp_path):
     assert "4 geoms no longer collide" in robot.prepared[0]
     model = mjx_model(robot)  # MJX takes the mesh (its collisions are off)
     assert model.ngeom == m.ngeom
+
+
+def test_without_a_stance_the_feet_stand_below_the_hips_within_the_joint_ranges(tmp_path):
+    def edit(mj):
+        mj.key("home").name = "crouch"  # not a default stance keyframe
+        for leg in ("RR", "RL"):  # hind knees that can only bend positive (ANYmal-like)
+            mj.joint(f"{leg}_calf_joint").range = [0.888, 2.818]
+            mj.joint(f"{leg}_thigh_joint").range = [-4.501, 0.686]
+    robot = load_robot(_variant(tmp_path, edit, GO1_GAINS))
+    s = robot.spec
+    assert s.nominal_z_base == pytest.approx(0.75 * (s.l1 + s.l2), abs=1e-6)
+    assert s.knee_sign == (-1, -1, 1, 1)
+    knees = np.asarray(s.nominal_joint_angles)[2::3]
+    assert np.all(knees[:2] < 0) and np.all(knees[2:] > 0)
