@@ -13,7 +13,7 @@ Writes ``DIR/energy_by_phase.json`` and ``DIR/energy_by_phase.png`` and prints a
 Usage:
     python experiments/energy_by_phase.py --gait runs/trot_planar/best_gait.yaml \
         --out results/energy_by_phase
-    python experiments/energy_by_phase.py --robot go1 --out results/energy_go1  # default trot
+    python experiments/energy_by_phase.py --robot go1 --out results/energy_go1  # shipped gait
 """
 
 from __future__ import annotations
@@ -36,7 +36,8 @@ def analyse(robot: str, gait: str | None, seconds: float, warmup: float, bins: i
 
     Args:
       robot: built-in robot name or robot spec YAML.
-      gait: gait YAML (None: the robot's default trot).
+      gait: gait YAML (None: a built-in robot's shipped gait, a user robot's default trot;
+        see :func:`quad_jax.simulate.prepare`).
       seconds: simulated time, s.
       warmup: start of the measured window, s (as the optimiser's ``sim.warmup``).
       bins: equal phase bins over ``[0, 1)``.
@@ -157,7 +158,8 @@ def plot(result: dict, path: Path) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robot", default="planar")
-    ap.add_argument("--gait", default=None, help="gait YAML (default: the robot's trot)")
+    ap.add_argument("--gait", default=None,
+                    help="gait YAML (default: a built-in robot's shipped gait, else its trot)")
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--warmup", type=float, default=1.0)
     ap.add_argument("--bins", type=int, default=20)

@@ -58,7 +58,9 @@ def _add_robot_gait_arguments(parser) -> None:
                         help="built-in robot name or a robot spec YAML (default: %(default)s)")
     parser.add_argument("--gait", default=None, metavar="GAIT.yaml",
                         help="gait YAML (tutorial format or a best gait written by optimise; its "
-                             "'swing' key picks sine/bezier; default: the robot's default trot)")
+                             "'swing' key picks sine/bezier; default: a built-in robot's shipped, "
+                             "verified gait, quad_jax/robots/<robot>_gait.yaml, with its commanded "
+                             "speed; a user robot spec's default trot)")
     parser.add_argument("--seconds", type=float, default=4.0, metavar="S",
                         help="simulated time, s (default: %(default)s)")
     parser.add_argument("--swing", choices=("sine", "bezier"), default=None,

@@ -16,7 +16,9 @@ is available, headless otherwise, and prints the metrics.
 
 Gait source: a gait YAML (:func:`quad_jax.gait_config.load_gait_file`, the tutorial's
 format or a best gait written by :func:`quad_jax.gait_config.write_gait_file`) whose
-``swing`` key picks the swing curve, or, without one, the robot's default trot.
+``swing`` key picks the swing curve; without one, a built-in robot's shipped gait
+(:mod:`quad_jax.shipped_gaits`, ``quad_jax/robots/<name>_gait.yaml``, with its commanded
+speed), else (a user robot spec) the robot's default trot.
 A YAML ``leg`` section must match the robot's thigh/shank lengths.
 """
 
@@ -32,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quad_jax import gait_config
+from quad_jax import gait_config, shipped_gaits
 from quad_jax.phase import contact_schedule
 from quad_jax.console import say
 from quad_jax.files import atomic_path, prepare_output_dir, write_json
@@ -61,7 +63,7 @@ class SimulationSetup:
     params: object  # GaitParams
     swing_type: str
     seconds: float
-    gait_source: str  # the YAML path, or "default trot of <robot>"
+    gait_source: str  # the YAML path, "shipped gait of <robot> (<path>)" or "default trot of <robot>"
     sim: object  # the quad_jax.rollout.Simulator (robot settled, horizon = seconds)
     commanded_speed: float | None = None  # m/s, from the gait file (written by optimize)
 
@@ -108,7 +110,8 @@ def prepare(robot, gait=None, seconds: float = DEFAULT_SECONDS,
     Args:
       robot: a built-in robot name (``planar``, ``go1``) or a robot spec YAML path,
         or an already loaded :class:`~quad_jax.robot.Robot`.
-      gait: a gait YAML path, or None for the robot's default trot.
+      gait: a gait YAML path, or None: a built-in robot's shipped gait
+        (:func:`quad_jax.shipped_gaits.shipped_gait_of`), else the robot's default trot.
       seconds: simulated time after start-up, s (> 0).
       swing_type: ``sine`` / ``bezier``; overrides the YAML's ``swing`` key (default:
         the YAML's, or ``bezier`` for the default trot).
@@ -133,6 +136,11 @@ def prepare(robot, gait=None, seconds: float = DEFAULT_SECONDS,
         raise ConfigError(f"--seconds {seconds}: {err}") from None
     robot = robot if isinstance(robot, Robot) else load_robot(robot)
     spec = robot.spec
+    source = None
+    if gait is None:
+        gait = shipped_gaits.shipped_gait_of(robot)
+        if gait is not None:
+            source = f"shipped gait of {spec.name} ({shipped_gaits.display_path(gait)})"
     if gait is None:
         swing = swing_type or SimConfig().swing_type
         sim = simulator_for(robot, SimConfig(duration=seconds, swing_type=swing,
@@ -158,7 +166,7 @@ def prepare(robot, gait=None, seconds: float = DEFAULT_SECONDS,
     sim = simulator_for(robot, SimConfig(duration=seconds, swing_type=swing,
                                          warmup=metrics_warmup(seconds)))
     check_standing(sim)
-    return SimulationSetup(robot, params, swing, seconds, str(path), sim,
+    return SimulationSetup(robot, params, swing, seconds, source or str(path), sim,
                            gait_file.commanded_speed)
 
 
@@ -363,8 +371,8 @@ def simulate(robot, gait=None, seconds: float = DEFAULT_SECONDS, out_dir="result
 
     Args:
       robot: ``planar``, ``go1`` or a robot spec YAML path.
-      gait: a gait YAML path (``swing`` key picks sine/bezier), or None for the
-        robot's default trot.
+      gait: a gait YAML path (``swing`` key picks sine/bezier), or None for a built-in
+        robot's shipped gait (a user robot's default trot).
       seconds: simulated time, s.
       out_dir: output folder (created).
       swing_type: override the swing curve (``sine`` / ``bezier``).

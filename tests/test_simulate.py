@@ -49,6 +49,9 @@ def test_simulate_writes_metrics_log_and_plots(planar_run):
     assert REQUIRED_KEYS <= set(metrics) and set(METRIC_NAMES) <= set(metrics)
     assert metrics == result["metrics"]
     assert metrics["robot"] == "planar" and metrics["seconds"] == SECONDS
+    # without --gait a built-in robot runs its shipped gait (tests/test_shipped_gaits.py)
+    assert metrics["gait_source"] == "shipped gait of planar (quad_jax/robots/planar_gait.yaml)"
+    assert metrics["commanded_speed"] == 1.0
     assert metrics["fell"] == 0.0 and metrics["mean_forward_velocity"] > 0.05
     assert set(metrics["gait"]) >= {"step_time", "step_length", "step_height", "z_base", "swing"}
     with np.load(out / "log.npz") as log:
@@ -101,11 +104,11 @@ def test_cli_simulate_and_best_gait_round_trip(planar_run, tmp_path, capsys, mon
     ref = planar_run[1]["metrics"]
     assert cli_metrics["distance"] == pytest.approx(ref["distance"], abs=1e-6)
 
-    # A best-gait style file (write_gait_file) of the default trot reproduces the run.
-    from quad_jax.rollout import SimConfig, Simulator
-    from quad_jax.robot import load_robot
+    # A best-gait style file (write_gait_file) of the gait run without --gait (planar's
+    # shipped gait) reproduces the run.
+    from quad_jax.simulate import prepare
 
-    params = Simulator(load_robot("planar"), SimConfig(duration=SECONDS)).default_gait()
+    params = prepare("planar", None, SECONDS).params
     gait_path = gait_config.write_gait_file(tmp_path / "best_gait.yaml", params, swing="bezier")
     out_gait = tmp_path / "gait"
     assert cli.main(["simulate", "--robot", "planar", "--gait", str(gait_path), "--seconds",
