@@ -63,7 +63,8 @@ class SimulationSetup:
     params: object  # GaitParams
     swing_type: str
     seconds: float
-    gait_source: str  # the YAML path, "shipped gait of <robot> (<path>)" or "default trot of <robot>"
+    # the YAML path, "shipped gait of <robot> (<path>)" or "default trot of <robot>"
+    gait_source: str
     sim: object  # the quad_jax.rollout.Simulator (robot settled, horizon = seconds)
     commanded_speed: float | None = None  # m/s, from the gait file (written by optimize)
 

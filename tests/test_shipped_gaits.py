@@ -113,3 +113,21 @@ def test_shipped_gait_walks_at_its_commanded_speed_natively(name, monkeypatch):
     assert metrics["commanded_speed"] == COMMANDED[name]
     v, commanded = metrics["mean_forward_velocity"], COMMANDED[name]
     assert np.isfinite(v) and abs(v - commanded) <= NOMINAL_TOLERANCE[name] * commanded, v
+
+
+@pytest.mark.slow
+def test_shipped_gaits_experiment_short(tmp_path, load_experiment):
+    import json
+
+    module = load_experiment("shipped_gaits")
+    assert module.main(["--out", str(tmp_path), "--robots", "planar", "--seeds", "2",
+                        "--seconds", "1"]) == 0
+    record = json.loads((tmp_path / "shipped_gaits.json").read_text())
+    (r,) = record["robots"]
+    assert r["robot"] == "planar" and r["commanded_speed"] == 1.0 and r["num_rollouts"] == 2
+    assert r["gait_file"] == "quad_jax/robots/planar_gait.yaml" and r["warmup"] == 0.0
+    assert len(r["speeds"]) == len(r["fell"]) == len(r["pushes"]["force"]) == 2
+    assert r["speed_min"] <= r["speed_median"] <= r["speed_max"]
+    assert r["falls"] == sum(r["fell"]) == r["verification"]["falls"]
+    assert r["tracking_error_median"] == pytest.approx(abs(r["speed_median"] - 1.0))
+    assert module.main(["--out", str(tmp_path), "--robots", "go2"]) == 2
