@@ -525,12 +525,16 @@ def _finish(info: _RunInfo, opt: GaitOptimizer, state, history, guard, progress:
     files = write_history(history, out_dir)
     plan = plan_selection(cfg, state.rollouts)
 
+    starts = {"selection": time.perf_counter()}  # the training loop ended just now
+
     def stage(name: str) -> None:
+        starts[name] = time.perf_counter()
         guard.commit(_stop_writer(info, opt, state, history, best_training, name))
         guard.check()
 
     best, index, objectives, verification, sim_eval, native = _select_and_verify(
         cfg, opt, state, plan, progress, stage)
+    starts["plots"] = time.perf_counter()
     finite = _is_finite_result(verification["best"])
     summary = _summary(cfg, state, history, verification, objectives, index, best, native,
                        plan, info.quick, finite)
@@ -542,7 +546,8 @@ def _finish(info: _RunInfo, opt: GaitOptimizer, state, history, guard, progress:
         files.update(_write_outputs(cfg, opt, history, best, out_dir, sim_eval, progress))
         guard.check()
     guard.commit(None)
-    summary.update(wall_time_s=time.perf_counter() - info.t_start, files=files)
+    summary.update(wall_time_s=time.perf_counter() - info.t_start, files=files,
+                   phase_seconds=_phase_seconds(info.t_start, starts, time.perf_counter()))
     write_json(out_dir / "summary.json", summary)
     if not finite:
         raise RunFailed(f"the chosen gait's verification is not finite (objective "
@@ -550,6 +555,15 @@ def _finish(info: _RunInfo, opt: GaitOptimizer, state, history, guard, progress:
                         f"see {out_dir / 'summary.json'}")
     _report(cfg, verification["best"], native, out_dir, progress)
     return summary
+
+
+def _phase_seconds(t_start: float, starts: dict, t_end: float) -> dict:
+    """Wall seconds of each phase: training (loading and compiling included) up to the
+    first of ``starts``, then each phase until the next one starts (or ``t_end``)."""
+    names = sorted(starts, key=starts.get)
+    ends = [starts[n] for n in names[1:]] + [t_end]
+    return {"training": starts[names[0]] - t_start,
+            **{n: end - starts[n] for n, end in zip(names, ends)}}
 
 
 def _write_best_gait(out_dir: Path, opt: GaitOptimizer, params) -> Path:
@@ -689,6 +703,7 @@ SUMMARY_UNITS = {
     "mjx_vs_native.base_pos_max": "m", "mjx_vs_native.seconds": "s",
     "best_gait": "see best_gait.yaml", "iterations_planned": "count",
     "selection.seconds": "s", "selection.training_rollout_seconds": "s (rollouts x seconds)",
+    "phase_seconds.*": "s (wall clock)",
 }
 
 

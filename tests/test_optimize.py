@@ -166,6 +166,12 @@ def test_cli_optimize_writes_results_that_simulate_accepts(tmp_path):
     for key in ("mean_forward_velocity", "falls", "cost_of_transport"):
         assert key in summary["evaluation"], key
     assert summary["commanded_speed"] == 0.6
+    assert set(summary["phase_seconds"]) == {"training", "selection", "verification", "native",
+                                             "plots"}
+    assert sum(summary["phase_seconds"].values()) <= summary["wall_time_s"] + 1e-6
+    assert summary["robot_model"]["prepared_for_mjx"] == []  # planar is MJX-ready
+    assert summary["robot_model"]["l1"] == 0.25
+    assert "mean_abs_yaw_drift" in summary["evaluation"]
     gait = load_gait_file(out / "best_gait.yaml")
     assert gait.gait.swing == "bezier"
     assert cli.main(["simulate", "--robot", "planar", "--gait", str(out / "best_gait.yaml"),
@@ -501,3 +507,15 @@ def test_the_go1_config_differs_from_the_default_only_where_it_says():
     assert ev["push"] == default_ev["push"] == default["randomization"]["push"]
     assert ({k: v for k, v in go1["randomization"].items() if k != "push"}
             == {k: v for k, v in default["randomization"].items() if k != "push"})
+
+
+def test_the_commanded_speed_defaults_to_the_robots_walking_speed():
+    from quad_jax.optimize import with_robot_speed
+    from quad_jax.robot import load_robot
+
+    cfg = load_optimize_config(None, [])
+    assert cfg.objective.target_speed is None
+    assert with_robot_speed(cfg, load_robot("planar")).objective.target_speed == 1.0
+    assert with_robot_speed(cfg, load_robot("go1")).objective.target_speed == 0.75
+    given = load_optimize_config(None, ["objective.target_speed=0.6"])
+    assert with_robot_speed(given, load_robot("go1")).objective.target_speed == 0.6

@@ -1,0 +1,53 @@
+"""experiments/any_quadruped.py and bench_robot_models.py: the robot variants they build.
+
+The Menagerie models are test fixtures in ../shared/fixtures/menagerie; tests skip without
+them. The optimisation runs themselves take minutes per robot and are not run here.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from quad_jax.robot import load_robot
+
+MENAGERIE = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "menagerie"
+needs_go2 = pytest.mark.skipif(not (MENAGERIE / "go2_scene.xml").is_file(),
+                               reason="Menagerie fixtures absent")
+
+
+@needs_go2
+def test_go2_mapped_needs_the_mapping_and_the_preparation(tmp_path, load_experiment):
+    module = load_experiment("any_quadruped")
+    robot = load_robot(module._go2_mapped(tmp_path))
+    s = robot.spec
+    assert s.joint_sign[:3] == (1, 1, -1)
+    assert s.joint_offset[1] == pytest.approx(-module.TILT, abs=1e-6)
+    assert robot.fk_error < 1e-5
+    assert any("elliptic -> pyramidal" in c for c in robot.prepared)
+    assert any("iterations 100 -> 1" in c for c in robot.prepared)
+    reference = load_robot(module._fixture_spec("go2")).spec
+    assert s.nominal_z_base == pytest.approx(reference.nominal_z_base, abs=1e-6)
+
+
+def test_a_failed_run_is_recorded_with_its_error(tmp_path, load_experiment, monkeypatch):
+    module = load_experiment("any_quadruped")
+    spec = tmp_path / "bad.yaml"
+    spec.write_text("mjcf: nowhere.xml\nlegs: {}\n")
+    record = module.run_one("bad", spec, tmp_path / "bad", dict(__import__("os").environ), [])
+    assert record["exit_code"] == 2 and "bad.yaml" in record["error"]
+    assert "meets_targets" not in record
+    json.dumps(record)
+
+
+@needs_go2
+def test_bench_variants_load_prepared_and_as_they_are(tmp_path, load_experiment):
+    module = load_experiment("bench_robot_models")
+    native = module._native_variant(module.SPECS / "go2.yaml", tmp_path)
+    prepared, kept = load_robot(native), load_robot(module._unprepared(native, tmp_path, "n"))
+    m = kept.mj_model
+    assert kept.prepared == () and m.opt.iterations == 100 and m.opt.timestep == 0.002
+    assert sum(bool(m.geom_contype[g]) for g in range(m.ngeom)) > 20
+    assert prepared.mj_model.opt.iterations == 1
