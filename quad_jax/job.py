@@ -546,8 +546,9 @@ def _finish(info: _RunInfo, opt: GaitOptimizer, state, history, guard, progress:
         files.update(_write_outputs(cfg, opt, history, best, out_dir, sim_eval, progress))
         guard.check()
     guard.commit(None)
-    summary.update(wall_time_s=time.perf_counter() - info.t_start, files=files,
-                   phase_seconds=_phase_seconds(info.t_start, starts, time.perf_counter()))
+    t_end = time.perf_counter()
+    summary.update(wall_time_s=t_end - info.t_start, files=files,
+                   phase_seconds=_phase_seconds(info.t_start, starts, t_end))
     write_json(out_dir / "summary.json", summary)
     if not finite:
         raise RunFailed(f"the chosen gait's verification is not finite (objective "
