@@ -126,10 +126,11 @@ def main(argv=None) -> int:
         if not args.warm_cache:
             env["QUAD_JAX_CACHE_DIR"] = str(Path(tmp) / "cache")
         for name in [r for r in args.robots.split(",") if r]:
-            spec = ROBOTS[name](Path(tmp))
-            if not (spec.parent / yaml.safe_load(spec.read_text())["mjcf"]).is_file():
+            fixture = _fixture_spec("anymal_c" if name == "anymal_c" else "go2")
+            if not (fixture.parent / yaml.safe_load(fixture.read_text())["mjcf"]).is_file():
                 print(f"{name}: model absent, skipped", flush=True)
                 continue
+            spec = ROBOTS[name](Path(tmp))
             print(f"{name}: load average {os.getloadavg()[0]:.2f}", flush=True)
             rows.append(run_one(name, spec, out / name, env, args.set))
             print(json.dumps(rows[-1]), flush=True)

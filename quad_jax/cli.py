@@ -324,15 +324,19 @@ def _run_handler(args) -> int:
         return EXIT_FAILED
 
 
+class _StderrLines(logging.Handler):
+    """Each record's message as one line on the current ``sys.stderr``."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        print(record.getMessage(), file=sys.stderr)
+
+
 def _show_robot_messages() -> None:
     """Print what loading a robot derived, chose or changed (INFO) and its warnings."""
     logger = logging.getLogger("quad_jax.robot")
-    if not logger.handlers:
-        handler = logging.StreamHandler(sys.stderr)
-        handler.setFormatter(logging.Formatter("%(message)s"))
-        logger.addHandler(handler)
+    if not any(isinstance(h, _StderrLines) for h in logger.handlers):
+        logger.addHandler(_StderrLines())
         logger.setLevel(logging.INFO)
-        logger.propagate = False
 
 
 def main(argv=None) -> int:

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 __all__ = ["SAG_RAD", "KD_MARGIN", "StanceLoad", "stance_load", "suggest_gains",
-           "gain_warnings"]
+           "gain_warnings", "per_leg_text"]
 
 SAG_RAD = 0.1  # suggested kp: joint sag under a trot's stance load, rad
 KD_MARGIN = 0.5  # suggested kd at most this times I / dt
@@ -109,3 +109,11 @@ def gain_warnings(kp, kd, limits, load: StanceLoad, dt: float, joint_names) -> l
                    f"{share[j]:.0%} of joint {joint_names[j]!r}'s limit {limits[j]:g} N m: the "
                    "robot can barely trot")
     return out
+
+
+def per_leg_text(values, joints_per_leg: int) -> str:
+    """Per-joint values as a YAML list: one leg's when all four legs share them."""
+    values = list(values)
+    legs = {tuple(values[i * joints_per_leg:(i + 1) * joints_per_leg]) for i in range(4)}
+    shown = values[:joints_per_leg] if len(legs) == 1 else values
+    return "[" + ", ".join(f"{v:g}" for v in shown) + "]"

@@ -155,9 +155,8 @@ def selection_candidates(opt: GaitOptimizer, state, count: int | None = None) ->
         archive's empty slots.
 
     The candidates are host (NumPy) arrays, so the selection runs on one device whatever
-    the training's sharding: sharded over several CPU host devices, MJX rollouts of
-    12-joint robots deadlock in jaxlib's batched LAPACK Cholesky (see
-    :data:`quad_jax.parallel.CPU_MAX_ROWS_PER_DEVICE`) at batch sizes the planar robot runs.
+    the training's sharding: its batch (candidates x models) is larger than
+    :func:`quad_jax.parallel.max_rows_per_device` allows on several CPU devices.
     """
     if count is None:
         return jax.tree.map(np.asarray, opt.candidates(state))

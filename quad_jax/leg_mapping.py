@@ -46,7 +46,8 @@ class LegModel:
 
     Attributes:
       hip_position: the hip (base frame, m): the point of the abduction axis at the
-        pitch joint (3-joint legs) or the pitch joint's anchor (2-joint legs).
+        pitch joint (3-joint legs) or a point of the pitch joint's axis (2-joint legs: its
+        anchor, or the spec's hip_position).
       pitch_axis: +1 when the pitch joint hinges about +y, -1 about -y.
       l1, l2: thigh (pitch joint -> knee joint) and shank (knee joint -> foot centre)
         lengths in the leg's sagittal plane, m.
@@ -67,6 +68,10 @@ class LegModel:
         """MuJoCo joint angles ``(..., J)`` as leg-model angles."""
         sign, offset = np.asarray(self.joint_sign), np.asarray(self.joint_offset)
         return sign * (np.asarray(q_mujoco) - offset)
+
+    def to_robot(self, q_model: np.ndarray) -> np.ndarray:
+        """Leg-model joint angles ``(..., J)`` as MuJoCo angles."""
+        return np.asarray(self.joint_sign) * np.asarray(q_model) + np.asarray(self.joint_offset)
 
     def foot(self, q_mujoco: np.ndarray) -> np.ndarray:
         """The foot centre in the hip frame (x forward, y left, z down) for MuJoCo joint
@@ -229,7 +234,13 @@ def _abduction_hip(abd_anchor, abd_axis, pitch_anchor, leg: LegJoints, err: Erro
     (which must lie on that axis)."""
     e = abd_axis / np.linalg.norm(abd_axis)
     derived = abd_anchor + float((pitch_anchor - abd_anchor) @ e) * e
-    return _spec_hip(derived, e, leg, err, f"the abduction axis of {leg.joint_names[0]!r}")
+    hip = _spec_hip(derived, e, leg, err, f"the abduction axis of {leg.joint_names[0]!r}")
+    if np.linalg.norm(hip - derived) > FK_TOLERANCE:  # slid along the axis
+        raise err(f"legs.{leg.name}.hip_position",
+                  f"value {list(leg.hip_position)} is {np.linalg.norm(hip - derived):.4f} m "
+                  f"along the abduction axis from {np.round(derived, 5).tolist()}, the point "
+                  f"of that axis at pitch joint {leg.joint_names[-2]!r}")
+    return hip
 
 
 def _planar_hip(pitch_anchor, pitch_axis, leg: LegJoints, err: Error) -> np.ndarray:

@@ -326,13 +326,14 @@ class GaitOptimizer:
         self.mesh = None
         n_dev = len(jax.devices())
         if cfg.population.shard and n_dev > 1 and cfg.population.size % n_dev == 0:
-            if parallel.sharding_is_safe(self.rollouts_per_iteration):
+            nv = int(self.sim.mj_model.nv)
+            if parallel.sharding_is_safe(self.rollouts_per_iteration, nv=nv):
                 self.mesh = parallel.batch_mesh()
             else:
                 warnings.warn(
                     f"population not sharded: {self.rollouts_per_iteration} rollouts per step "
                     f"over {n_dev} CPU devices is more than "
-                    f"{parallel.CPU_MAX_ROWS_PER_DEVICE} per device, where jaxlib's batched "
+                    f"{parallel.max_rows_per_device(nv)} per device, where jaxlib's batched "
                     "LAPACK Cholesky can deadlock; running on one device (quad-jax optimize "
                     "--devices 1 avoids the split, a smaller population keeps it)",
                     stacklevel=2)

@@ -28,24 +28,31 @@ BATCH_AXIS = "batch"
 
 # jaxlib 0.10.2's batched LAPACK Cholesky (two per mjx.step) splits its batch over XLA's
 # intra-op thread pool and blocks a pool thread until the pieces are done; with several
-# CPU host devices running at once every pool thread can end up waiting: measured, a
-# sharded forward rollout of 1024 planar gaits on 2 host devices (512 per device) hangs,
-# 512 (256 per device) runs; for 12-joint robots (larger mass matrices) far smaller batches
-# hang (go1: 384 rows, 192 per device), so the final selection runs on one device.
-CPU_MAX_ROWS_PER_DEVICE = 256
+# CPU host devices running at once every pool thread can end up waiting. How large a
+# batch is split depends on the mass matrix: a free-base 12-joint robot (nv 18) deadlocks
+# at batches the planar robot (nv 7) runs, so larger robots get a smaller limit.
+CPU_MAX_ROWS_PER_DEVICE = 256  # rows per device for robots with nv <= SMALL_NV
+CPU_MAX_ROWS_PER_DEVICE_LARGE = 16  # for larger robots
+SMALL_NV = 8
 
 
-def sharding_is_safe(rows: int, devices=None) -> bool:
+def max_rows_per_device(nv: int | None = None) -> int:
+    """Rollouts per CPU device a sharded call may run for a robot with ``nv`` dofs."""
+    return CPU_MAX_ROWS_PER_DEVICE if nv is None or nv <= SMALL_NV \
+        else CPU_MAX_ROWS_PER_DEVICE_LARGE
+
+
+def sharding_is_safe(rows: int, devices=None, nv: int | None = None) -> bool:
     """Whether a batch of ``rows`` rollouts per call may be split over ``devices``.
 
     False on two or more CPU devices when a device would get more than
-    :data:`CPU_MAX_ROWS_PER_DEVICE` rows (the LAPACK thread-pool deadlock above);
-    one device, or a GPU, is always safe.
+    :func:`max_rows_per_device` rows (the LAPACK thread-pool deadlock above); one
+    device, or a GPU, is always safe.
     """
     devices = jax.devices() if devices is None else devices
     if len(devices) < 2 or devices[0].platform != "cpu":
         return True
-    return rows <= CPU_MAX_ROWS_PER_DEVICE * len(devices)
+    return rows <= max_rows_per_device(nv) * len(devices)
 
 
 def force_host_devices(count: int) -> None:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from quad_jax import leg_mapping
+from quad_jax.gains import per_leg_text
 from quad_jax.robot import LEG_NAMES, Robot
 
 __all__ = ["STAND_SECONDS", "TIMING_STEPS", "check_robot", "format_report", "write_picture"]
@@ -121,6 +122,7 @@ def format_report(report: dict) -> str:
     """The report as the lines ``quad-jax robot check`` prints."""
     g, k, s = report["geometry"], report["kinematic_check"], report["stand_test"]
     gn = report["gains"]
+    jpl = len(next(iter(report["legs"].values()))["joints"])
     lines = [f"robot {report['robot']}: {report['mass_kg']:.2f} kg, base {report['base']['body']!r} "
              f"({report['base']['joints']}), MJCF {report['mjcf']}"]
     for leg, info in report["legs"].items():
@@ -138,10 +140,10 @@ def format_report(report: dict) -> str:
         f"stand test ({s['seconds']:g} s): sag {s['sag_m'] * 100:.1f} cm, joint error "
         f"{s['max_joint_error_rad']:.3f} rad, torque {s['torque_share_of_limit']:.0%} of the "
         f"limit, upright {s['upright']:.3f}" + ("" if s["finite"] else ", NOT FINITE"),
-        f"PD gains: kp {_leg(gn['kp'], report)}, kd {_leg(gn['kd'], report)} "
+        f"PD gains: kp {per_leg_text(gn['kp'], jpl)}, kd {per_leg_text(gn['kd'], jpl)} "
         f"(kd dt/I up to {gn['max_kd_dt_over_inertia']:.2f}, kp dt^2/I up to "
-        f"{gn['max_kp_dt2_over_inertia']:.2f}); suggested kp {_leg(gn['suggested_kp'], report)}, "
-        f"kd {_leg(gn['suggested_kd'], report)}",
+        f"{gn['max_kp_dt2_over_inertia']:.2f}); suggested kp "
+        f"{per_leg_text(gn['suggested_kp'], jpl)}, kd {per_leg_text(gn['suggested_kd'], jpl)}",
         f"stance load: {gn['stance_load_share_of_torque_limit']:.0%} of the torque limit "
         f"(half the weight on one leg)",
     ]
@@ -151,12 +153,6 @@ def format_report(report: dict) -> str:
     lines.append(f"suggested commanded speed: {report['suggested_speed_m_s']:g} m/s")
     lines += [f"warning: {w}" for w in report["warnings"]]
     return "\n".join(lines)
-
-
-def _leg(values: list, report: dict) -> str:
-    jpl = len(next(iter(report["legs"].values()))["joints"])
-    return "[" + ", ".join(f"{v:g}" for v in values[:jpl]) + "]" \
-        if values == values[:jpl] * 4 else str(values)
 
 
 def write_picture(robot: Robot, path: Path) -> None:

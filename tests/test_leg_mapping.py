@@ -50,6 +50,18 @@ def _flip_knees(mj):
     key.qpos = qpos
 
 
+def _flip_abduction(mj):
+    key = mj.key("home")
+    qpos = list(key.qpos)
+    for i, leg in enumerate(LEG_NAMES):
+        hip = mj.joint(f"{leg}_hip_joint")
+        hip.axis = [-1, 0, 0]
+        lo, hi = hip.range
+        hip.range = [-hi, -lo]
+        qpos[7 + 3 * i] *= -1
+    key.qpos = qpos
+
+
 def _tilt_thighs(mj):
     key = mj.key("home")
     qpos = list(key.qpos)
@@ -72,9 +84,11 @@ def go1():
 
 @pytest.fixture(scope="module")
 def mapped_go1(tmp_path_factory):
-    """go1 with flipped knees and tilted thighs, its gains as go1's: the same robot."""
+    """go1 with flipped knee and abduction axes and tilted thighs, its gains as go1's:
+    the same robot."""
     tmp = tmp_path_factory.mktemp("mapped")
-    return load_robot(_variant(tmp, lambda mj: (_flip_knees(mj), _tilt_thighs(mj)), GO1_GAINS))
+    return load_robot(_variant(
+        tmp, lambda mj: (_flip_knees(mj), _flip_abduction(mj), _tilt_thighs(mj)), GO1_GAINS))
 
 
 def test_derived_geometry_equals_the_builtin_specs():
@@ -104,7 +118,7 @@ def test_a_spec_of_legs_and_feet_only_loads_like_the_full_spec(tmp_path, go1):
 
 def test_opposite_knee_axes_and_tilted_zero_poses_are_mapped(mapped_go1, go1):
     s = mapped_go1.spec
-    assert s.joint_sign[:3] == (1, 1, -1)
+    assert s.joint_sign[:3] == (-1, 1, -1)
     assert s.joint_offset[:3] == pytest.approx((0.0, -TILT, 0.0), abs=1e-6)  # XML digits
     assert (s.l1, s.l2, s.abduction_offset) == pytest.approx((0.213, 0.213, 0.08))
     assert s.knee_sign == go1.spec.knee_sign
@@ -119,8 +133,8 @@ def test_a_mapped_robot_walks_exactly_like_the_original(mapped_go1, go1):
         sim = Simulator(robot, config)
         log, metrics = native.native_rollout(sim, sim.default_gait())
         runs.append(log.qpos[:, :7])
-    # Flipped knees alone agree to 5e-6 m, the digits of the MJCF written by MjSpec; the
-    # tilted thighs' quaternion digits (2e-7 rad) grow to 8e-5 m over the rollout.
+    # Flipped axes map exactly; the MJCF that MjSpec writes keeps the tilt's quaternion
+    # to about 2e-7 rad, which the contacts grow to under 1e-4 m over the rollout.
     np.testing.assert_allclose(runs[1], runs[0], atol=2e-4)
     assert np.ptp(runs[0][:, 0]) > 0.01  # the base moved
 
@@ -270,8 +284,8 @@ def test_mesh_legs_with_sphere_feet_load_for_mjx(tmp_path):
     assert len(meshes) == 4 and not any(m.geom_contype[g] or m.geom_conaffinity[g]
                                         for g in meshes)
     assert "4 geoms no longer collide" in robot.prepared[0]
-    model = mjx_model(robot)  # MJX takes the mesh (its collisions are off)
-    assert model.ngeom == m.ngeom
+    model = mjx_model(robot)  # MJX builds no collision data for the non-colliding meshes
+    assert model.ngeom == m.ngeom and all(c is None for c in model._impl.mesh_convex)
 
 
 def test_without_a_stance_the_feet_stand_below_the_hips_within_the_joint_ranges(tmp_path):
@@ -286,3 +300,35 @@ def test_without_a_stance_the_feet_stand_below_the_hips_within_the_joint_ranges(
     assert s.knee_sign == (-1, -1, 1, 1)
     knees = np.asarray(s.nominal_joint_angles)[2::3]
     assert np.all(knees[:2] < 0) and np.all(knees[2:] > 0)
+
+
+def test_a_hip_position_slid_along_the_abduction_axis_is_an_error(tmp_path):
+    legs_extra = {"legs": {leg: {"joints": [f"{leg}_hip_joint", f"{leg}_thigh_joint",
+                                            f"{leg}_calf_joint"], "foot_geom": f"{leg}_foot"}
+                           for leg in LEG_NAMES}}
+    legs_extra["legs"]["FR"]["hip_position"] = [0.2181, -0.04675, 0.0]  # 3 cm forward
+    with pytest.raises(RobotSpecError, match=r"legs\.FR\.hip_position: .* 0\.0300 m along "
+                                             r"the abduction axis"):
+        load_robot(_variant(tmp_path, spec_extra=legs_extra))
+
+
+def test_a_planar_leg_with_a_flipped_knee_is_mapped(tmp_path):
+    mj = mujoco.MjSpec.from_file(str(ROBOTS_DIR / "planar.xml"))
+    for key in mj.keys:
+        key.name = f"unused_{key.name}"  # the default stance, not a keyframe
+    for leg in LEG_NAMES:
+        knee = mj.joint(f"{leg}_knee")
+        knee.axis = [-v for v in knee.axis]
+        lo, hi = knee.range
+        knee.range = [-hi, -lo]
+    (tmp_path / "p.xml").write_text(mj.to_xml())
+    legs = {leg: {"joints": [f"{leg}_hip", f"{leg}_knee"], "foot_geom": f"{leg}_foot"}
+            for leg in LEG_NAMES}
+    (tmp_path / "p.yaml").write_text(yaml.safe_dump({"mjcf": "p.xml", "legs": legs}))
+    robot = load_robot(tmp_path / "p.yaml")
+    s = robot.spec
+    assert s.joint_sign == (1, -1) * 4 and s.knee_sign == (-1,) * 4
+    assert s.abduction_offset is None and robot.fk_error < 1e-6
+    assert s.nominal_z_base == pytest.approx(0.75 * 0.5, abs=1e-6)
+    knees = np.asarray(s.nominal_joint_angles)[1::2]
+    assert np.all(knees > 0)  # the robot's knee angle is the model's, negated

@@ -95,10 +95,9 @@ def test_cli_gait_help_names_the_shipped_gait(capsys):
         assert "shipped" in text and "<robot>_gait.yaml" in text, command
 
 
-# |v - commanded| / commanded allowed on the nominal model without a push. The 5 % target
-# is met on the verification's randomised, pushed models (docs/results.md "Shipped
-# gaits"); on the nominal model (no payload) go1's gait runs fast: natively 0.839 m/s over
-# this test's 3 s (4.9 %), 0.833 m/s over 5 s; planar 1.000 m/s.
+# |v - commanded| / commanded allowed on the nominal model without a push. The gaits were
+# optimised (and verified within 5 %) on randomised, pushed models carrying a payload;
+# go1's runs faster on the bare nominal model (docs/results.md "Shipped gaits").
 NOMINAL_TOLERANCE = {"planar": 0.02, "go1": 0.08}
 
 
@@ -127,7 +126,7 @@ def test_shipped_gaits_experiment_short(tmp_path, load_experiment):
     assert r["robot"] == "planar" and r["commanded_speed"] == 1.0 and r["num_rollouts"] == 2
     assert r["gait_file"] == "quad_jax/robots/planar_gait.yaml" and r["warmup"] == 0.0
     assert len(r["speeds"]) == len(r["fell"]) == len(r["pushes"]["force"]) == 2
-    assert r["speed_min"] <= r["speed_median"] <= r["speed_max"]
+    assert r["speed_median"] == pytest.approx(float(np.median(r["speeds"])))
     assert r["falls"] == sum(r["fell"]) == r["verification"]["falls"]
-    assert r["tracking_error_median"] == pytest.approx(abs(r["speed_median"] - 1.0))
+    assert 0.5 < r["speed_median"] < 1.5  # the shipped gait walks over the short rollouts
     assert module.main(["--out", str(tmp_path), "--robots", "go2"]) == 2
