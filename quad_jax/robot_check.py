@@ -36,7 +36,7 @@ def check_robot(robot: Robot, timing: bool = True) -> dict:
         legs[leg] = {
             "joints": list(spec.joint_names[joints]),
             "joint_sign": list(spec.joint_sign[joints]),
-            "joint_offset_rad": [round(v, 5) for v in spec.joint_offset[joints]],
+            "joint_offset_rad": [round(v, 5) + 0.0 for v in spec.joint_offset[joints]],
             "hip_position_m": [round(v, 5) for v in spec.hip_positions[i]],
             "pitch_axis": spec.pitch_axis[i],
             "knee_sign": spec.knee_sign[i],
