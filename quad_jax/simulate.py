@@ -147,8 +147,12 @@ def prepare(robot, gait=None, seconds: float = DEFAULT_SECONDS,
         sim = simulator_for(robot, SimConfig(duration=seconds, swing_type=swing,
                                              warmup=metrics_warmup(seconds)))
         check_standing(sim)
-        return SimulationSetup(robot, sim.default_gait(), swing, seconds,
-                               f"default trot of {spec.name}", sim)
+        trot = sim.default_gait()
+        planned = float(trot.step_length / (trot.duty * trot.step_time))
+        return SimulationSetup(robot, trot, swing, seconds,
+                               f"default trot of {spec.name} (the tutorial's {planned:.2g} m/s "
+                               "trot, not optimised for this robot: quad-jax optimize --robot "
+                               "gives a walking gait)", sim)
     path = Path(gait)
     gait_file = gait_config.load_gait_file(path)
     raw = gait_config.read_yaml(path, "gait file")

@@ -81,7 +81,8 @@ def test_user_spec_keeps_the_default_trot(tmp_path, name):
     robot = load_robot(str(path))
     assert shipped_gaits.shipped_gait_of(robot) is None
     setup = simulate.prepare(str(path), None, seconds=0.2)
-    assert setup.gait_source == f"default trot of {name}"
+    assert setup.gait_source.startswith(f"default trot of {name} (the tutorial's 0.12 m/s")
+    assert "quad-jax optimize --robot" in setup.gait_source
     assert setup.commanded_speed is None
     default = setup.sim.default_gait()
     assert float(setup.params.step_time) == float(default.step_time)
