@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 __all__ = ["SAG_RAD", "KD_MARGIN", "StanceLoad", "stance_load", "suggest_gains",
-           "gain_warnings", "per_leg_text"]
+           "GainRatios", "gain_ratios", "gain_warnings", "per_leg_text"]
 
 SAG_RAD = 0.1  # suggested kp: joint sag under a trot's stance load, rad
 KD_MARGIN = 0.5  # suggested kd at most this times I / dt
@@ -87,13 +87,28 @@ def _round2(x: float) -> float:
     return float(round(x, 1 - int(math.floor(math.log10(x)))))
 
 
+class GainRatios(typing.NamedTuple):
+    """Per joint: ``kd dt / I``, ``kp dt^2 / I`` and the stance load over the torque limit."""
+
+    damping: np.ndarray
+    stiffness: np.ndarray
+    load_share: np.ndarray
+
+
+def gain_ratios(kp, kd, limits, load: StanceLoad, dt: float) -> GainRatios:
+    """The ratios that decide whether the explicit PD is stable and the limits suffice."""
+    kp, kd, limits = (np.asarray(v, dtype=float) for v in (kp, kd, limits))
+    return GainRatios(kd * dt / load.inertia, kp * dt * dt / load.inertia,
+                      load.torque / limits)
+
+
 def gain_warnings(kp, kd, limits, load: StanceLoad, dt: float, joint_names) -> list[str]:
     """One line per joint whose gains are outside the stable range or whose torque limit
     the stance load nearly uses up (empty when all is well)."""
     kp, kd, limits = (np.asarray(v, dtype=float) for v in (kp, kd, limits))
     inertia = load.inertia
     out = []
-    damping, stiffness = kd * dt / inertia, kp * dt * dt / inertia
+    damping, stiffness, share = gain_ratios(kp, kd, limits, load, dt)
     for j in np.flatnonzero(damping > KD_WARN)[:1]:
         out.append(f"pd_gains.kd: kd dt / I = {damping[j]:.2f} at joint {joint_names[j]!r} "
                    f"(kd {kd[j]:g}, dt {dt:g} s, I {inertia[j]:.2g} kg m^2): the explicit PD "
@@ -103,7 +118,6 @@ def gain_warnings(kp, kd, limits, load: StanceLoad, dt: float, joint_names) -> l
         out.append(f"pd_gains.kp: kp dt^2 / I = {stiffness[j]:.2f} at joint {joint_names[j]!r} "
                    f"(kp {kp[j]:g}, I {inertia[j]:.2g} kg m^2): the explicit PD diverges above "
                    f"4; lower kp or the timestep")
-    share = load.torque / limits
     for j in np.flatnonzero(share > LOAD_WARN)[:1]:
         out.append(f"torque_limits: holding {STANCE_SHARE:.0%} of the weight on one leg takes "
                    f"{share[j]:.0%} of joint {joint_names[j]!r}'s limit {limits[j]:g} N m: the "

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from quad_jax import leg_mapping
-from quad_jax.gains import per_leg_text
+from quad_jax.gains import gain_ratios, per_leg_text
 from quad_jax.robot import LEG_NAMES, Robot
 
 __all__ = ["STAND_SECONDS", "TIMING_STEPS", "check_robot", "format_report", "write_picture"]
@@ -42,8 +42,8 @@ def check_robot(robot: Robot, timing: bool = True) -> dict:
             "knee_sign": spec.knee_sign[i],
             "foot_geom": spec.foot_geoms[i],
         }
-    load = robot.stance_load
     dt = float(m.opt.timestep)
+    ratios = gain_ratios(spec.kp, spec.kd, spec.torque_limits, robot.stance_load, dt)
     return {
         "robot": spec.name,
         "mjcf": str(spec.mjcf_path),
@@ -62,10 +62,9 @@ def check_robot(robot: Robot, timing: bool = True) -> dict:
         "gains": {
             "kp": list(spec.kp), "kd": list(spec.kd),
             "suggested_kp": list(robot.suggested_kp), "suggested_kd": list(robot.suggested_kd),
-            "max_kd_dt_over_inertia": float(np.max(np.asarray(spec.kd) * dt / load.inertia)),
-            "max_kp_dt2_over_inertia": float(np.max(np.asarray(spec.kp) * dt**2 / load.inertia)),
-            "stance_load_share_of_torque_limit": float(
-                np.max(load.torque / np.asarray(spec.torque_limits))),
+            "max_kd_dt_over_inertia": float(np.max(ratios.damping)),
+            "max_kp_dt2_over_inertia": float(np.max(ratios.stiffness)),
+            "stance_load_share_of_torque_limit": float(np.max(ratios.load_share)),
         },
         "torque_limits": list(spec.torque_limits),
         "warnings": list(robot.notes),
