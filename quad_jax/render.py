@@ -8,11 +8,13 @@ default (GLFW) needs a display; on a headless machine this module then uses the 
 context class (else OSMesa) for its renderers instead, without trying GLFW (a
 failed GLFW start leaves MuJoCo's GL state unusable for EGL in the same process).
 
-Measured on the project's CPU machines: EGL (Mesa llvmpipe, software) works, at
-~0.1-0.5 s a frame (shadows dominate, so small frames are not much faster); OSMesa is
-not installed -- and with ``MUJOCO_GL=osmesa`` but no libOSMesa, ``import mujoco``
-itself fails (PyOpenGL raises AttributeError), so do not set it there. To force a backend, set ``MUJOCO_GL=egl`` / ``osmesa`` / ``glfw`` in the
-environment before starting Python. If no backend works, :func:`render_video`
+On the project's CPU machines EGL (Mesa llvmpipe, software) works; OSMesa is not
+installed -- and with ``MUJOCO_GL=osmesa`` but no libOSMesa, ``import mujoco`` itself
+fails (PyOpenGL raises AttributeError), so do not set it there. To force a backend, set
+``MUJOCO_GL=egl`` / ``osmesa`` / ``glfw`` in the environment before starting Python.
+Software rendering spends most of a frame on multisampling and the shadow map, so the
+renderers here draw without multisampling and with a shadow map of at most
+:data:`SHADOW_SIZE` pixels (``experiments/bench_render.py`` times both). If no backend works, :func:`render_video`
 raises :class:`RenderError` (a ``RuntimeError``); callers skip the video with a
 warning.
 
@@ -26,6 +28,7 @@ function on an RGB frame (no OpenGL). :func:`time_speed_overlay` builds the usua
 from __future__ import annotations
 
 import contextlib
+import copy
 import functools
 import os
 import warnings
@@ -40,6 +43,8 @@ import numpy as np  # noqa: E402
 from quad_jax.files import atomic_path  # noqa: E402
 
 _HEADLESS_BACKENDS = ("egl", "osmesa")
+MULTISAMPLES = 0  # offscreen multisampling of the renderers (MuJoCo's default: 4)
+SHADOW_SIZE = 1024  # their shadow map's size at most, pixels (MuJoCo's default: 4096)
 _working_context_cls = None  # the GL context class that worked, once known
 _backend_name = None
 
@@ -103,14 +108,25 @@ def _use_context_class(cls):
         gl.GLContext = old
 
 
+def render_settings(mj_model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of ``mj_model`` whose visual quality is :data:`MULTISAMPLES` and at most
+    :data:`SHADOW_SIZE` (same structure: it renders the original model's ``MjData``)."""
+    model = copy.copy(mj_model)
+    model.vis.quality.offsamples = MULTISAMPLES
+    model.vis.quality.shadowsize = min(int(model.vis.quality.shadowsize), SHADOW_SIZE)
+    return model
+
+
 def make_renderer(mj_model: mujoco.MjModel, width: int = 640, height: int = 480):
-    """A ``mujoco.Renderer`` on a working offscreen GL backend (close it when done).
+    """A ``mujoco.Renderer`` on a working offscreen GL backend (close it when done), with
+    :func:`render_settings`' visual quality.
 
     Raises:
       RenderError: no backend works (the message lists what was tried).
       ValueError: the image is larger than the model's offscreen buffer.
     """
     global _working_context_cls, _backend_name
+    mj_model = render_settings(mj_model)
     if _working_context_cls is not None:
         with _use_context_class(_working_context_cls):
             return mujoco.Renderer(mj_model, height=height, width=width)
@@ -382,6 +398,7 @@ def render_video(mj_model: mujoco.MjModel, qpos_seq, fps_in: float, path, fps: i
     return path
 
 
-__all__ = ["RenderError", "render_video", "render_frames", "iter_frames", "make_renderer", "gl_backend",
+__all__ = ["RenderError", "render_video", "render_frames", "iter_frames", "make_renderer",
+           "render_settings", "gl_backend",
            "rendering_available", "frame_indices", "draw_text_overlay",
            "time_speed_overlay"]

@@ -79,6 +79,19 @@ def test_simulate_video(planar_run, gl_ok):
     assert frames[0].std() > 10  # a scene, not a blank image
 
 
+def test_render_settings_lower_quality_on_a_copy():
+    model = render.mujoco.MjModel.from_xml_string(
+        '<mujoco><visual><quality shadowsize="8192" offsamples="8"/></visual>'
+        '<worldbody><geom size="1 1 0.1" type="plane"/></worldbody></mujoco>')
+    fast = render.render_settings(model)
+    assert fast.vis.quality.offsamples == render.MULTISAMPLES == 0
+    assert fast.vis.quality.shadowsize == render.SHADOW_SIZE
+    assert (model.vis.quality.offsamples, model.vis.quality.shadowsize) == (8, 8192)
+    small = render.render_settings(render.mujoco.MjModel.from_xml_string(
+        '<mujoco><visual><quality shadowsize="256"/></visual></mujoco>'))
+    assert small.vis.quality.shadowsize == 256  # never raised
+
+
 def test_no_gl_backend_raises_render_error(monkeypatch):
     monkeypatch.setattr(render, "_working_context_cls", None)
     monkeypatch.setattr(render, "_context_candidates", lambda: [])
