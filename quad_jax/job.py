@@ -294,7 +294,7 @@ def _swing_curves(gaits: dict) -> tuple[dict, dict]:
 
 def write_run_plots(opt: GaitOptimizer, history: list, best, out_dir: Path, sim_eval) -> dict:
     """Learning curves, swing before/after, foot trajectories, gait diagram, rollout plots."""
-    from quad_jax import plots, simulate
+    from quad_jax import native, plots, simulate
     from quad_jax.demo import sample_trajectories
 
     files = {"learning_curves": str(plots.plot_learning_curves(history, out_dir / "learning_curves.png",
@@ -308,7 +308,8 @@ def write_run_plots(opt: GaitOptimizer, history: list, best, out_dir: Path, sim_
     files["foot_trajectories"] = str(plots.plot_foot_trajectories(
         np.asarray(t), np.asarray(feet)[..., [0, -1]], out_dir / "foot_trajectories.png",
         title="Optimised foot trajectories relative to the hips"))
-    log, _ = xla_options.jit(sim_eval.rollout)(best)
+    # the nominal rollout that native_agreement compiled (cached per simulator)
+    log, _ = native.mjx_rollout(sim_eval, best)
     log_dict = jax.tree.map(np.asarray, log)._asdict()
     files.update(simulate.write_rollout_plots(log_dict, sim_eval, out_dir, best,
                                               opt.cfg.objective.target_speed))
