@@ -248,7 +248,8 @@ def _cmd_robot_check(args) -> int:
         write_json(out / "robot_check.json", report)
         robot_check.write_picture(robot, out / "robot_check.png")
         print(f"wrote {out / 'robot_check.json'} and {out / 'robot_check.png'}")
-    return EXIT_OK
+    # a robot that cannot stand is a spec that does not work: the same exit as other bad input
+    return EXIT_OK if report["stand_test"]["problem"] is None else EXIT_USAGE
 
 
 SUBCOMMANDS = [

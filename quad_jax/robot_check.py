@@ -19,9 +19,12 @@ from quad_jax import leg_mapping
 from quad_jax.gains import gain_ratios, per_leg_text
 from quad_jax.robot import LEG_NAMES, Robot
 
-__all__ = ["STAND_SECONDS", "TIMING_STEPS", "check_robot", "format_report", "write_picture"]
+__all__ = ["STAND_SECONDS", "STANDING_HEIGHT_FRACTION", "STANDING_TILT", "TIMING_STEPS",
+           "check_robot", "format_report", "standing_problem", "stand_test", "write_picture"]
 
 STAND_SECONDS = 2.0  # s of the stand test
+STANDING_HEIGHT_FRACTION = 0.8  # of the nominal base height, at the end of the stand test
+STANDING_TILT = 1.0  # rad from upright at most, at the end of the stand test (the fall tilt)
 TIMING_STEPS = 100  # MJX physics steps per timed call
 
 
@@ -75,22 +78,44 @@ def check_robot(robot: Robot, timing: bool = True) -> dict:
 
 
 def stand_test(robot: Robot, seconds: float = STAND_SECONDS) -> dict:
-    """Hold the nominal stance under the PD gains for ``seconds`` (the simulators' settle)."""
+    """Hold the nominal stance under the PD gains for ``seconds`` (the simulators' settle);
+    ``problem`` is :func:`standing_problem`'s verdict (None: it stands)."""
     from quad_jax.rollout import settle
 
     spec = robot.spec
     data, hold = settle(robot, seconds, hold_window=0.5)
     z = float(data.xpos[robot.base_body_id, 2])
+    upright = float(data.xmat[robot.base_body_id][8])
     q = data.qpos[list(robot.qpos_joint_adr)]
+    finite = bool(np.all(np.isfinite(data.qpos)))
     return {
         "seconds": seconds,
         "base_height_m": z,
         "sag_m": spec.nominal_base_height - z,
-        "upright": float(data.xmat[robot.base_body_id][8]),
+        "upright": upright,
         "max_joint_error_rad": float(np.max(np.abs(q - np.asarray(spec.nominal_joint_angles)))),
         "torque_share_of_limit": float(np.max(np.abs(hold) / np.asarray(spec.torque_limits))),
-        "finite": bool(np.all(np.isfinite(data.qpos))),
+        "finite": finite,
+        "problem": standing_problem(robot, z if finite else float("nan"), upright, seconds),
     }
+
+
+def standing_problem(robot: Robot, z: float, upright: float, seconds: float) -> str | None:
+    """Why a robot whose base ends a stand at height ``z`` with ``upright`` (the z
+    component of its z axis) did not stand, or None if it did: its base must stay above
+    :data:`STANDING_HEIGHT_FRACTION` of the nominal height and within
+    :data:`STANDING_TILT` of upright."""
+    nominal = robot.spec.nominal_base_height
+    if np.isfinite(z) and z >= STANDING_HEIGHT_FRACTION * nominal \
+            and upright >= np.cos(STANDING_TILT):
+        return None
+    where = "not finite" if not np.isfinite(z) else (
+        f"at z = {z:.3f} m ({z / nominal:.0%} of its nominal {nominal:.3f} m, at least "
+        f"{STANDING_HEIGHT_FRACTION:.0%} needed), tilt cos = {upright:.2f} (at least "
+        f"{np.cos(STANDING_TILT):.2f} needed)")
+    return (f"robot {robot.spec.name!r} does not stand under its PD gains: after {seconds:g} s "
+            f"of standing its base is {where}; check the spec's pd_gains, torque_limits and "
+            "timestep (quad-jax robot check SPEC prints the suggested gains)")
 
 
 def mjx_steps_per_second(robot: Robot, steps: int = TIMING_STEPS, repeats: int = 3) -> float:
@@ -138,7 +163,8 @@ def format_report(report: dict) -> str:
         "prepared for MJX: " + ("; ".join(report["prepared_for_mjx"]) or "nothing to change"),
         f"stand test ({s['seconds']:g} s): sag {s['sag_m'] * 100:.1f} cm, joint error "
         f"{s['max_joint_error_rad']:.3f} rad, torque {s['torque_share_of_limit']:.0%} of the "
-        f"limit, upright {s['upright']:.3f}" + ("" if s["finite"] else ", NOT FINITE"),
+        f"limit, upright {s['upright']:.3f}" + ("" if s["finite"] else ", NOT FINITE")
+        + ("" if s["problem"] is None else " -- FAILED"),
         f"PD gains: kp {per_leg_text(gn['kp'], jpl)}, kd {per_leg_text(gn['kd'], jpl)} "
         f"(kd dt/I up to {gn['max_kd_dt_over_inertia']:.2f}, kp dt^2/I up to "
         f"{gn['max_kp_dt2_over_inertia']:.2f}); suggested kp "
@@ -151,6 +177,8 @@ def format_report(report: dict) -> str:
                      f"(timestep {report['timestep_s']:g} s)")
     lines.append(f"suggested commanded speed: {report['suggested_speed_m_s']:g} m/s")
     lines += [f"warning: {w}" for w in report["warnings"]]
+    if s["problem"] is not None:
+        lines.append(f"error: {s['problem']}")
     return "\n".join(lines)
 
 

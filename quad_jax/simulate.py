@@ -43,7 +43,6 @@ from quad_jax.errors import ConfigError, RunFailed
 
 DEFAULT_SECONDS = 4.0
 MAX_SECONDS = 120.0  # longest simulate/replay horizon, s
-STANDING_HEIGHT_FRACTION = 0.8  # of the nominal base height, after settling
 _LEG_TOLERANCE = 1e-6  # m, YAML leg lengths vs the robot's
 REQUIRED_METRICS = ("max_torque_fraction", "mean_forward_velocity", "distance",
                     "cost_of_transport", "fell")
@@ -176,25 +175,18 @@ def prepare(robot, gait=None, seconds: float = DEFAULT_SECONDS,
 
 
 def check_standing(sim) -> None:
-    """Raise :class:`ConfigError` if the robot falls while standing under its PD gains.
+    """Raise :class:`ConfigError` if the robot does not stand under its PD gains.
 
-    The simulator stands the robot in its nominal pose before every rollout; a base
-    that sags below ``STANDING_HEIGHT_FRACTION`` of its nominal height or tilts past the
-    fall angle means no gait can start (gains too weak or unstable, torque limits too
-    low, or the robot too heavy). The built-in and fixture robots stand at 93-99 %.
+    Every rollout starts from the robot standing in its nominal pose; the stand test
+    (:func:`quad_jax.robot_check.stand_test`, longer than the simulator's settle, so that
+    an instability that grows while standing shows) failing means no gait can start
+    (gains too weak or unstable, torque limits too low, or the robot too heavy).
     """
-    d, cfg, spec = sim.settled_data, sim.config, sim.robot.spec
-    base = sim.robot.base_body_id
-    z, upright = float(d.xpos[base, 2]), float(d.xmat[base][8])
-    target = float(sim.target_base_height(sim.default_gait()))
-    if math.isfinite(z) and z >= STANDING_HEIGHT_FRACTION * target \
-            and upright >= math.cos(cfg.fall_tilt):
-        return
-    raise ConfigError(
-        f"robot {spec.name!r} cannot stand under its PD gains: after {cfg.settle_time:g} s of "
-        f"standing its base is at z = {z:.3f} m, {z / target:.0%} of its nominal {target:.3f} m "
-        f"(at least {STANDING_HEIGHT_FRACTION:.0%} needed), tilt cos = {upright:.2f}; check "
-        "the spec's pd_gains and torque_limits and the model's masses and timestep")
+    from quad_jax.robot_check import stand_test
+
+    problem = stand_test(sim.robot)["problem"]
+    if problem is not None:
+        raise ConfigError(problem)
 
 
 def _gait_dict(params, swing: str) -> dict:

@@ -50,3 +50,55 @@ def test_cli_bad_spec_is_one_line_exit_2(tmp_path, capsys):
     assert main(["robot", "check", str(spec), "--no-timing"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.yaml" in err[0] and "legs" in err[0]
+
+
+def test_standing_problem_names_height_or_tilt():
+    robot = load_robot("go1")
+    nominal = robot.spec.nominal_base_height
+    assert robot_check.standing_problem(robot, 0.95 * nominal, 0.999, 2.0) is None
+    low = robot_check.standing_problem(robot, 0.5 * nominal, 0.999, 2.0)
+    assert "does not stand" in low and "50% of its nominal" in low and "pd_gains" in low
+    flipped = robot_check.standing_problem(robot, nominal, -0.6, 2.0)
+    assert "tilt cos = -0.60" in flipped
+    assert "not finite" in robot_check.standing_problem(robot, float("nan"), 1.0, 2.0)
+
+
+def _planar_spec(tmp_path, **changes):
+    import yaml
+
+    from quad_jax.robot import builtin_spec_path
+
+    path = builtin_spec_path("planar")
+    spec = yaml.safe_load(path.read_text())
+    spec["mjcf"] = str((path.parent / spec["mjcf"]).resolve())
+    spec.update(changes)
+    out = tmp_path / "weak.yaml"
+    out.write_text(yaml.safe_dump(spec))
+    return out
+
+
+def test_cli_robot_that_cannot_stand_prints_the_report_and_exits_2(tmp_path, capsys):
+    spec = _planar_spec(tmp_path, pd_gains={"kp": 0.5, "kd": 0.05})
+    assert main(["robot", "check", str(spec), "--no-timing"]) == 2
+    out = capsys.readouterr().out
+    assert "stand test (2 s)" in out and "-- FAILED" in out
+    assert out.strip().splitlines()[-1].startswith("error: robot 'planar' does not stand")
+
+
+def test_a_robot_that_needs_more_solver_iterations_to_stand_gets_them(monkeypatch):
+    real = robot_check.stand_test
+
+    def stands_from_two_iterations(robot, seconds=robot_check.STAND_SECONDS):
+        result = real(robot, seconds)
+        if robot.mj_model.opt.iterations < 2:
+            result["problem"] = "does not stand"
+        return result
+
+    monkeypatch.setattr(robot_check, "stand_test", stands_from_two_iterations)
+    robot = load_robot("planar")
+    assert robot.mj_model.opt.iterations == 2
+    assert robot.prepared[-1].startswith("solver iterations 1 -> 2")
+
+    monkeypatch.setattr(robot_check, "stand_test", lambda robot, seconds=2.0: {"problem": "no"})
+    never = load_robot("planar")
+    assert never.mj_model.opt.iterations == 1 and never.prepared == ()

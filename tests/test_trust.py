@@ -405,7 +405,7 @@ BAD_ROBOTS = {
     "alias": (dict(raw=b"a: &a planar\nname: *a\n"), "aliases"),
     "utf16": (dict(raw="name: planar\n".encode("utf-16")), "not UTF-8"),
     "replicate_bomb": (dict(xml_edit=_replicate_bomb), "replicate"),
-    "cannot_stand": (dict(edit=_set("pd_gains.kp", 0.01)), "cannot stand"),
+    "cannot_stand": (dict(edit=_set("pd_gains.kp", 0.01)), "does not stand"),
 }
 
 
