@@ -34,7 +34,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict
 
 from quad_jax import gains, leg_mapping
-from quad_jax.mjx_prepare import prepare_for_mjx, unprepared_settings
+from quad_jax.mjx_prepare import STANDING_ITERATIONS, prepare_for_mjx, unprepared_settings
 from quad_jax.robot_mjcf import (LEG_NAMES, Base, Ctx, Feet, RobotSpecError, broadcast,
                                  convert_actuators, find, floor_geom, imu_site, load_mjcf,
                                  resolve_actuators, resolve_base, resolve_feet,
@@ -614,11 +614,6 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
     load = gains.stance_load(m, nominal_qpos, [int(m.jnt_dofadr[j]) for j in joint_ids],
                              feet.geom_ids, jpl)
     pd = _pd_gains(ctx, m, sm, load, torque, joint_names, jpl)
-    for line in tuple(ctx.info) + tuple(f"prepared for MJX: {c}" for c in prepared):
-        log.info("%s: %s", path.name, line)
-    for note in ctx.notes:
-        log.warning("%s: %s", path.name, note)
-
     spec = RobotSpec(
         name=sm.name or path.stem,
         mjcf_path=ctx.mjcf_path,
@@ -646,7 +641,7 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
         joint_sign=tuple(s for mdl in models for s in mdl.joint_sign),
         joint_offset=tuple(o for mdl in models for o in mdl.joint_offset),
     )
-    return Robot(
+    robot = Robot(
         spec=spec,
         mj_model=m,
         spec_path=path,
@@ -673,3 +668,35 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
         suggested_kd=pd.suggested_kd,
         stance_load=load,
     )
+    if sm.prepare_for_mjx:
+        robot = _standing_solver_iterations(robot)
+    for line in tuple(ctx.info) + tuple(f"prepared for MJX: {c}" for c in robot.prepared):
+        log.info("%s: %s", path.name, line)
+    for note in ctx.notes:
+        log.warning("%s: %s", path.name, note)
+    return robot
+
+
+def _standing_solver_iterations(robot: Robot) -> Robot:
+    """``robot``, or, if it does not stand (the stand test of ``quad-jax robot check``) with
+    its prepared solver iterations, the same robot with the fewest of
+    :data:`~quad_jax.mjx_prepare.STANDING_ITERATIONS` with which it does, the change noted
+    in ``prepared``. A single iteration is not always enough to solve the contacts of a
+    robot standing still (stiff friction, joint friction loss); none that stands leaves
+    the robot as it was, for the stand test's error to report."""
+    from quad_jax.robot_check import stand_test  # it needs a loaded Robot
+
+    m = robot.mj_model
+    first = int(m.opt.iterations)
+    if stand_test(robot)["problem"] is None:
+        return robot
+    for iterations in STANDING_ITERATIONS:
+        if iterations <= first:
+            continue
+        m.opt.iterations = iterations
+        if stand_test(robot)["problem"] is None:
+            change = (f"solver iterations {first} -> {iterations} (with {first} the robot does "
+                      "not stand still)")
+            return dataclasses.replace(robot, prepared=robot.prepared + (change,))
+    m.opt.iterations = first
+    return robot
