@@ -11,9 +11,12 @@ robot the commanded and verified speed, the speed error, falls on the unseen pus
 rollouts and the wall time, against the targets (within 10 %, no fall, <= 15 min).
 Writes JSON.
 
+Further robots: ``--spec NAME=PATH`` (repeatable) adds a spec of your own, run after the
+``--robots`` (``--robots ''`` runs only those).
+
 Usage:
     python experiments/any_quadruped.py --out results/any_quadruped [--robots go2,anymal_c]
-        [--warm-cache] [--set key=value ...]
+        [--spec a1=/path/to/a1.yaml ...] [--warm-cache] [--set key=value ...]
 """
 
 from __future__ import annotations
@@ -109,6 +112,13 @@ def run_one(name: str, spec: Path, out: Path, env: dict, overrides: list[str]) -
     return record
 
 
+def _run_reported(name: str, spec: Path, out: Path, env: dict, overrides: list[str]) -> dict:
+    print(f"{name}: load average {os.getloadavg()[0]:.2f}", flush=True)
+    row = run_one(name, spec, out / name, env, overrides)
+    print(json.dumps(row), flush=True)
+    return row
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True)
@@ -117,7 +127,10 @@ def main(argv=None) -> int:
                         help="use the user's compilation cache (default: a cold, empty one)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="config override passed to every run (default: none)")
+    parser.add_argument("--spec", action="append", default=[], metavar="NAME=PATH",
+                        help="a further robot spec to run (default: none)")
     args = parser.parse_args(argv)
+    extra = dict(item.split("=", 1) for item in args.spec)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -131,9 +144,9 @@ def main(argv=None) -> int:
                 print(f"{name}: model absent, skipped", flush=True)
                 continue
             spec = ROBOTS[name](Path(tmp))
-            print(f"{name}: load average {os.getloadavg()[0]:.2f}", flush=True)
-            rows.append(run_one(name, spec, out / name, env, args.set))
-            print(json.dumps(rows[-1]), flush=True)
+            rows.append(_run_reported(name, spec, out, env, args.set))
+        for name, path in extra.items():
+            rows.append(_run_reported(name, Path(path).resolve(), out, env, args.set))
     (out / "any_quadruped.json").write_text(json.dumps(
         {"targets": TARGETS, "cold_cache": not args.warm_cache, "overrides": args.set,
          "rows": rows}, indent=2))
