@@ -8,22 +8,23 @@ collide, and only with the floor; pyramidal cones; one solver iteration (first-o
 gradients need it) with a few line-search iterations; feet with at most sliding friction;
 the control timestep :data:`CONTROL_TIMESTEP`. Each change it makes is described in one
 line; a model that already has these settings is left as it is. A loaded robot that does
-not stand still with one solver iteration gets a few more
-(:data:`STANDING_ITERATIONS`, tried by :func:`quad_jax.robot.load_robot`).
+not stand still with these settings gets a longer line search
+(:data:`STANDING_LS_ITERATIONS`, tried by :func:`quad_jax.robot.load_robot`; MJX
+differentiates only a single solver iteration, so that stays).
 """
 
 from __future__ import annotations
 
 import mujoco
 
-__all__ = ["CONTROL_TIMESTEP", "SOLVER_ITERATIONS", "STANDING_ITERATIONS", "LS_ITERATIONS",
+__all__ = ["CONTROL_TIMESTEP", "SOLVER_ITERATIONS", "LS_ITERATIONS", "STANDING_LS_ITERATIONS",
            "prepare_for_mjx",
            "unprepared_settings"]
 
 CONTROL_TIMESTEP = 0.004  # s: the physics and PD rate of prepared models (250 Hz)
 SOLVER_ITERATIONS = 1
-STANDING_ITERATIONS = (2, 4)  # tried in order for a robot that does not stand with one
 LS_ITERATIONS = 5
+STANDING_LS_ITERATIONS = (10, 20)  # tried in order for a robot that does not stand with 5
 FOOT_CONDIM = 3  # normal force and sliding friction (no torsional or rolling friction)
 
 

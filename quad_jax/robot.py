@@ -34,7 +34,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict
 
 from quad_jax import gains, leg_mapping
-from quad_jax.mjx_prepare import STANDING_ITERATIONS, prepare_for_mjx, unprepared_settings
+from quad_jax.mjx_prepare import STANDING_LS_ITERATIONS, prepare_for_mjx, unprepared_settings
 from quad_jax.robot_mjcf import (LEG_NAMES, Base, Ctx, Feet, RobotSpecError, broadcast,
                                  convert_actuators, find, floor_geom, imu_site, load_mjcf,
                                  resolve_actuators, resolve_base, resolve_feet,
@@ -669,7 +669,7 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
         stance_load=load,
     )
     if sm.prepare_for_mjx:
-        robot = _standing_solver_iterations(robot)
+        robot = _standing_line_search(robot)
     for line in tuple(ctx.info) + tuple(f"prepared for MJX: {c}" for c in robot.prepared):
         log.info("%s: %s", path.name, line)
     for note in ctx.notes:
@@ -677,26 +677,27 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
     return robot
 
 
-def _standing_solver_iterations(robot: Robot) -> Robot:
+def _standing_line_search(robot: Robot) -> Robot:
     """``robot``, or, if it does not stand (the stand test of ``quad-jax robot check``) with
-    its prepared solver iterations, the same robot with the fewest of
-    :data:`~quad_jax.mjx_prepare.STANDING_ITERATIONS` with which it does, the change noted
-    in ``prepared``. A single iteration is not always enough to solve the contacts of a
-    robot standing still (stiff friction, joint friction loss); none that stands leaves
-    the robot as it was, for the stand test's error to report."""
+    its prepared solver settings, the same robot with the fewest line-search iterations of
+    :data:`~quad_jax.mjx_prepare.STANDING_LS_ITERATIONS` with which it does, the change
+    noted in ``prepared``. The single solver iteration that gradients need (MJX
+    differentiates only that) does not always solve the contacts of a robot standing
+    still (stiff friction, joint friction loss) with a short line search; if none of them
+    stands the robot is left as it was, for the stand test's error to report."""
     from quad_jax.robot_check import stand_test  # it needs a loaded Robot
 
     m = robot.mj_model
-    first = int(m.opt.iterations)
+    first = int(m.opt.ls_iterations)
     if stand_test(robot)["problem"] is None:
         return robot
-    for iterations in STANDING_ITERATIONS:
+    for iterations in STANDING_LS_ITERATIONS:
         if iterations <= first:
             continue
-        m.opt.iterations = iterations
+        m.opt.ls_iterations = iterations
         if stand_test(robot)["problem"] is None:
-            change = (f"solver iterations {first} -> {iterations} (with {first} the robot does "
-                      "not stand still)")
+            change = (f"solver ls_iterations {first} -> {iterations} (with {first} the robot "
+                      "does not stand still)")
             return dataclasses.replace(robot, prepared=robot.prepared + (change,))
-    m.opt.iterations = first
+    m.opt.ls_iterations = first
     return robot

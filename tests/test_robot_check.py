@@ -85,20 +85,20 @@ def test_cli_robot_that_cannot_stand_prints_the_report_and_exits_2(tmp_path, cap
     assert out.strip().splitlines()[-1].startswith("error: robot 'planar' does not stand")
 
 
-def test_a_robot_that_needs_more_solver_iterations_to_stand_gets_them(monkeypatch):
+def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch):
     real = robot_check.stand_test
 
-    def stands_from_two_iterations(robot, seconds=robot_check.STAND_SECONDS):
+    def stands_from_ten(robot, seconds=robot_check.STAND_SECONDS):
         result = real(robot, seconds)
-        if robot.mj_model.opt.iterations < 2:
+        if robot.mj_model.opt.ls_iterations < 10:
             result["problem"] = "does not stand"
         return result
 
-    monkeypatch.setattr(robot_check, "stand_test", stands_from_two_iterations)
+    monkeypatch.setattr(robot_check, "stand_test", stands_from_ten)
     robot = load_robot("planar")
-    assert robot.mj_model.opt.iterations == 2
-    assert robot.prepared[-1].startswith("solver iterations 1 -> 2")
+    assert (robot.mj_model.opt.iterations, robot.mj_model.opt.ls_iterations) == (1, 10)
+    assert robot.prepared[-1].startswith("solver ls_iterations 5 -> 10")
 
     monkeypatch.setattr(robot_check, "stand_test", lambda robot, seconds=2.0: {"problem": "no"})
     never = load_robot("planar")
-    assert never.mj_model.opt.iterations == 1 and never.prepared == ()
+    assert never.mj_model.opt.ls_iterations == 5 and never.prepared == ()
