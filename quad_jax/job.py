@@ -369,6 +369,13 @@ def build_optimizer(cfg: OptimizeConfig, robot=None) -> GaitOptimizer:
         if isinstance(err, ConfigError):
             raise
         raise ConfigError(f"config does not fit robot {cfg.robot!r}: {err}") from None
+    iterations = int(opt.sim.mj_model.opt.iterations)
+    if iterations != 1 and cfg.estimator.name != "zeroth_order":
+        raise ConfigError(
+            f"estimator.name = {cfg.estimator.name!r} needs gradients through the physics, "
+            f"which MJX gives only for 1 solver iteration, but robot {cfg.robot!r} has "
+            f"{iterations}: give its spec prepare_for_mjx: true, or use estimator.name = "
+            "'zeroth_order'")
     check_standing(opt.sim)
     return opt
 

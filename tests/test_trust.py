@@ -419,6 +419,17 @@ def test_bad_robot_specs_are_one_line_exit_2(capsys, tmp_path, name):
     assert not (tmp_path / "s").exists()
 
 
+def test_gradients_through_a_solver_of_several_iterations_is_one_line_exit_2(capsys, tmp_path):
+    spec = _robot_spec(tmp_path, edit=_set("prepare_for_mjx", False),
+                       xml_edit=lambda xml: xml.replace('iterations="1"', 'iterations="4"', 1))
+    code, err = run_cli(capsys, "optimize", "--robot", str(spec), "--out", str(tmp_path / "o"))
+    # the robot's warning about its slow settings comes first, then the one-line error
+    last = err.strip().splitlines()[-1]
+    assert code == 2 and "Traceback" not in err
+    assert last.startswith("quad-jax optimize: error: estimator.name = 'first_order'")
+    assert "has 4" in last and "prepare_for_mjx: true" in last
+
+
 @pytest.mark.parametrize("argv", [["simulate", "--seconds", "abc", "--out", "x"], ["optimize"],
                                   ["frobnicate"], ["optimize", "--out", "x", "--bogus"],
                                   ["simulate", "--swing", "zigzag", "--out", "x"]])
