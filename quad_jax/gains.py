@@ -1,11 +1,16 @@
 """PD gains from the robot's physics: suggestions and warnings.
 
 The controller's PD law is explicit: the torque is computed from the state at the start
-of each physics step. For a joint of inertia ``I`` (its diagonal of the mass matrix at the
-nominal stance, armature included) and timestep ``dt``, velocity feedback alone stays
+of each physics step. For a joint of inertia ``I`` and timestep ``dt``, velocity feedback alone stays
 stable while ``kd dt / I < 2`` (it overshoots each step above 1); stiffness alone
 while ``kp dt^2 / I < 4``. The gains must also hold the body up: in a trot each stance leg
 carries about half the weight, and its joints sag by ``tau / kp``.
+
+``I`` is the inertia a joint sees when the rest of the robot moves freely,
+``1 / (M^-1)_ii`` at the nominal stance (armature included): a swinging leg pushes
+against a floating base, not a fixed one. It is up to 2-3 times smaller than the
+mass-matrix diagonal ``M_ii`` (every other joint held still), most for the abduction
+joints, and it is the one that decides when the explicit PD of a lifted leg diverges.
 
 :func:`suggest_gains` picks ``kp`` so that this sag is :data:`SAG_RAD` at the most loaded
 joint and ``kd`` critically damped for each joint's inertia, capped at
@@ -35,7 +40,7 @@ STANCE_SHARE = 0.5  # share of the weight one stance leg carries in a trot
 class StanceLoad(typing.NamedTuple):
     """Per joint (spec order), at the nominal stance."""
 
-    inertia: np.ndarray  # mass-matrix diagonal (armature included), kg m^2
+    inertia: np.ndarray  # 1 / (M^-1)_ii: the joint's inertia with the rest free, kg m^2
     torque: np.ndarray  # |torque| that holds STANCE_SHARE of the weight at the foot, N m
 
 
@@ -59,7 +64,7 @@ def stance_load(m: mujoco.MjModel, qpos, dof_adr, foot_geoms, joints_per_leg: in
         leg_dofs = dof_adr[leg * joints_per_leg:(leg + 1) * joints_per_leg]
         force = np.array([0.0, 0.0, STANCE_SHARE * weight])
         torque[leg * joints_per_leg:(leg + 1) * joints_per_leg] = np.abs(jacp[:, leg_dofs].T @ force)
-    return StanceLoad(full[dof_adr, dof_adr], torque)
+    return StanceLoad(1.0 / np.diag(np.linalg.inv(full))[dof_adr], torque)
 
 
 def _per_leg_joint(values: np.ndarray, joints_per_leg: int, reduce) -> np.ndarray:
