@@ -51,3 +51,24 @@ def test_bench_variants_load_prepared_and_as_they_are(tmp_path, load_experiment)
     assert kept.prepared == () and m.opt.iterations == 100 and m.opt.timestep == 0.002
     assert sum(bool(m.geom_contype[g]) for g in range(m.ngeom)) > 20
     assert prepared.mj_model.opt.iterations == 1
+
+
+# Menagerie quadrupeds beyond Go2 and ANYmal C, each from a spec naming only legs and feet
+# (fixtures/menagerie/specs): their mappings differ (Barkour's rotated joint frames and
+# mirrored abduction axes, Spot's and ANYmal B's knee offsets, ANYmal B's base turned
+# 180 degrees, joint orders other than FR FL RR RL).
+MORE_MENAGERIE = ("a1", "go1_menagerie", "spot", "barkour_vb", "anymal_b")
+
+
+@pytest.mark.parametrize("name", MORE_MENAGERIE)
+def test_more_menagerie_quadrupeds_load_map_and_stand(name):
+    from quad_jax.robot_check import stand_test
+
+    spec = MENAGERIE / "specs" / f"{name}.yaml"
+    if not spec.is_file():
+        pytest.skip(f"fixture {spec} absent")
+    robot = load_robot(spec)
+    assert robot.fk_error < 1e-5
+    hips = [robot.spec.hip_positions[i] for i in range(4)]
+    assert hips[0][0] > 0 > hips[2][0] and hips[0][1] < 0 < hips[1][1]  # FR front right
+    assert stand_test(robot)["problem"] is None
