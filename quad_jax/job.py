@@ -380,6 +380,19 @@ def build_optimizer(cfg: OptimizeConfig, robot=None) -> GaitOptimizer:
     return opt
 
 
+def _check_first_iteration(cfg: OptimizeConfig, stats: dict) -> None:
+    """Raise :class:`RunFailed` if no candidate of the first iteration has a finite cost:
+    every rollout diverged, so there is no gradient or ranking to go on."""
+    if math.isfinite(stats["best_value"]):
+        return
+    raise RunFailed(
+        f"every candidate's rollout on robot {cfg.robot!r} diverged in the first iteration "
+        f"(no finite cost; falls {stats['falls']:.0%}): the simulation is unstable for this "
+        "robot's gait, gains and solver settings, so the optimisation stopped; check the "
+        "robot with quad-jax simulate --robot SPEC (the default trot) and quad-jax robot "
+        "check SPEC")
+
+
 def _optimise(opt: GaitOptimizer, ckpt: Path, start, progress: bool, stop=None):
     """The optimisation loop with a progress bar; returns ``(state, history)``.
 
@@ -401,6 +414,7 @@ def _optimise(opt: GaitOptimizer, ckpt: Path, start, progress: bool, stop=None):
         now = time.perf_counter()
         if last["bar"] is None:  # the bar (and its ETA) starts after the compilation
             say(progress, f"[optimize]   first iteration done in {now - t_compile:.0f} s")
+            _check_first_iteration(cfg, stats)
             last["bar"] = tqdm(total=cfg.optimizer.iterations, initial=stats["iteration"],
                                disable=not progress, unit="it", dynamic_ncols=True)
         bar = last["bar"]
@@ -476,7 +490,8 @@ def run_optimization(cfg: OptimizeConfig, out_dir, resume: bool = False, progres
 
     Raises:
       ConfigError: bad config, robot, folder or checkpoint (nothing written).
-      RunFailed: the chosen gait's verification is not finite (summary.json says so).
+      RunFailed: the chosen gait's verification is not finite (summary.json says so), or
+        every rollout of the first iteration diverged.
       RunInterrupted: stopped by a signal (see ``stop_on_signals``).
     """
     if str(out_dir).strip() == "":

@@ -519,3 +519,14 @@ def test_the_commanded_speed_defaults_to_the_robots_walking_speed():
     assert with_robot_speed(cfg, load_robot("go1")).objective.target_speed == 0.75
     given = load_optimize_config(None, ["objective.target_speed=0.6"])
     assert with_robot_speed(given, load_robot("go1")).objective.target_speed == 0.6
+
+
+def test_a_first_iteration_without_a_finite_cost_stops_the_run():
+    from quad_jax import job
+    from quad_jax.errors import RunFailed
+    from quad_jax.optimize_config import load_optimize_config
+
+    cfg = load_optimize_config()
+    job._check_first_iteration(cfg, {"best_value": 3.2, "falls": 0.5})
+    with pytest.raises(RunFailed, match="diverged in the first iteration.*falls 100%"):
+        job._check_first_iteration(cfg, {"best_value": float("inf"), "falls": 1.0})
