@@ -4,7 +4,8 @@ Models written for native MuJoCo (full collision geometry, elliptic friction con
 solver iterations, a 2 ms timestep) run orders of magnitude slower in MJX than they need
 to for gait optimisation, and their gradients are poor. :func:`prepare_for_mjx` changes
 them the way MJX variants of models are made: only the feet (and geoms the user keeps)
-collide, and only with the floor; pyramidal cones; one solver iteration (first-order
+collide, and only with the floor; pyramidal cones (with an impratio of 1 when the model's
+was chosen for elliptic ones); one solver iteration (first-order
 gradients need it) with a few line-search iterations; feet with at most sliding friction;
 the control timestep :data:`CONTROL_TIMESTEP`. Each change it makes is described in one
 line; a model that already has these settings is left as it is. A loaded robot that does
@@ -43,6 +44,11 @@ def prepare_for_mjx(m: mujoco.MjModel, feet: tuple[int, ...], floor: int,
     if m.opt.cone != mujoco.mjtCone.mjCONE_PYRAMIDAL:
         m.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
         changes.append("friction cones: elliptic -> pyramidal")
+        if m.opt.impratio > 1.0:
+            # Chosen for elliptic cones; MuJoCo's documentation advises against high values
+            # with pyramidal ones (they mix normal and friction directions).
+            changes.append(f"impratio {m.opt.impratio:g} -> 1 (with the pyramidal cones)")
+            m.opt.impratio = 1.0
     for name, value in (("iterations", SOLVER_ITERATIONS), ("ls_iterations", LS_ITERATIONS),
                         ("noslip_iterations", 0)):  # MJX has no noslip solver
         if getattr(m.opt, name) != value:

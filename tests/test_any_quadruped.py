@@ -28,7 +28,13 @@ def test_go2_mapped_needs_the_mapping_and_the_preparation(tmp_path, load_experim
     assert robot.fk_error < 1e-5
     assert any("elliptic -> pyramidal" in c for c in robot.prepared)
     assert any("iterations 100 -> 1" in c for c in robot.prepared)
-    reference = load_robot(module._fixture_spec("go2")).spec
+    # Go2's impratio of 100 was chosen with pyramidal cones (its MJX variant): kept there;
+    # with the cones switched from elliptic it goes to 1.
+    assert "impratio 100 -> 1 (with the pyramidal cones)" in robot.prepared
+    assert robot.mj_model.opt.impratio == 1.0
+    reference_robot = load_robot(module._fixture_spec("go2"))
+    assert reference_robot.mj_model.opt.impratio == 100.0
+    reference = reference_robot.spec
     assert s.nominal_z_base == pytest.approx(reference.nominal_z_base, abs=1e-6)
 
 
