@@ -668,7 +668,7 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
         suggested_kd=pd.suggested_kd,
         stance_load=load,
     )
-    if sm.prepare_for_mjx:
+    if prepared:  # a model the preparation changed (the built-ins are MJX-ready as written)
         robot = _standing_line_search(robot)
     for line in tuple(ctx.info) + tuple(f"prepared for MJX: {c}" for c in robot.prepared):
         log.info("%s: %s", path.name, line)

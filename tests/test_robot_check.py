@@ -85,7 +85,7 @@ def test_cli_robot_that_cannot_stand_prints_the_report_and_exits_2(tmp_path, cap
     assert out.strip().splitlines()[-1].startswith("error: robot 'planar' does not stand")
 
 
-def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch):
+def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch, tmp_path):
     real = robot_check.stand_test
 
     def stands_from_ten(robot, seconds=robot_check.STAND_SECONDS):
@@ -95,10 +95,14 @@ def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch):
         return result
 
     monkeypatch.setattr(robot_check, "stand_test", stands_from_ten)
-    robot = load_robot("planar")
+    spec = _planar_spec(tmp_path, timestep=0.002)  # a change the preparation makes
+    robot = load_robot(spec)
     assert (robot.mj_model.opt.iterations, robot.mj_model.opt.ls_iterations) == (1, 10)
-    assert robot.prepared[-1].startswith("solver ls_iterations 5 -> 10")
+    assert robot.prepared == ("timestep 0.004 -> 0.002 s",
+                              "solver ls_iterations 5 -> 10 (with 5 the robot does not stand "
+                              "still)")
 
     monkeypatch.setattr(robot_check, "stand_test", lambda robot, seconds=2.0: {"problem": "no"})
-    never = load_robot("planar")
-    assert never.mj_model.opt.ls_iterations == 5 and never.prepared == ()
+    never = load_robot(spec)
+    assert never.mj_model.opt.ls_iterations == 5 and len(never.prepared) == 1
+    assert load_robot("planar").prepared == ()  # MJX-ready as written: not stand-tested here
