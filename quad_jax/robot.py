@@ -670,11 +670,16 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
     )
     if prepared:  # a model the preparation changed (the built-ins are MJX-ready as written)
         robot = _standing_line_search(robot)
+    _log_loading(ctx, path, robot)
+    return robot
+
+
+def _log_loading(ctx: Ctx, path: Path, robot: Robot) -> None:
+    """Log what loading derived and changed (info) and its warnings."""
     for line in tuple(ctx.info) + tuple(f"prepared for MJX: {c}" for c in robot.prepared):
         log.info("%s: %s", path.name, line)
     for note in ctx.notes:
         log.warning("%s: %s", path.name, note)
-    return robot
 
 
 def _standing_line_search(robot: Robot) -> Robot:
