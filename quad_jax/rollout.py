@@ -146,7 +146,7 @@ class RolloutLog(NamedTuple):
     feet_pos: jax.Array  # (T, 4, 3) foot centres, world
     contacts: jax.Array  # (T, 4) bool
     qpos: jax.Array  # (T, nq) full state, for replay/video
-    valid: jax.Array  # (T,) False from the step after a fall on
+    valid: jax.Array  # (T,) False from the step after a fall on (and from a diverged step)
 
 
 class StepRecord(NamedTuple):
@@ -614,7 +614,7 @@ def derive_log(record: StepRecord, base0, *, dt, foot_radius, contact_threshold,
     (centre within ``contact_threshold`` of ``foot_radius`` above the floor) and the
     validity mask: a step is valid until the step after the first one that ends with
     the base below ``fall_height`` or tilted beyond ``fall_tilt`` (``base_up <
-    cos(fall_tilt)``).
+    cos(fall_tilt)``) or with a state that is not finite (a diverged simulation).
 
     Args:
       record: per-step records, each with a leading time axis T.
@@ -625,7 +625,11 @@ def derive_log(record: StepRecord, base0, *, dt, foot_radius, contact_threshold,
       fall_tilt: rad.
     """
     prev = jnp.concatenate([base0[None], record.base_pos[:-1]], axis=0)
-    fell = (record.base_pos[:, 2] < fall_height) | (record.base_up < jnp.cos(fall_tilt))
+    # A state that is no longer finite (the simulation diverged) counts as a fall.
+    diverged = ~(jnp.all(jnp.isfinite(record.qpos), axis=-1)
+                 & jnp.all(jnp.isfinite(record.tau), axis=-1))
+    fell = (record.base_pos[:, 2] < fall_height) | (record.base_up < jnp.cos(fall_tilt)) \
+        | diverged
     # Whether an earlier step fell: a scan, as the rollout's own loop was, not a cumsum,
     # which XLA fuses into the metrics' sums (changing their float rounding).
     fell_before = jax.lax.scan(lambda f, x: (f | x, f), jnp.zeros((), bool), fell)[1]
@@ -634,7 +638,19 @@ def derive_log(record: StepRecord, base0, *, dt, foot_radius, contact_threshold,
         base_vel=(record.base_pos - prev) / dt, q=record.q, qd=record.qd, q_des=record.q_des,
         tau=record.tau, tau_raw=record.tau_raw, feet_pos=record.feet_pos,
         contacts=record.feet_pos[..., 2] - foot_radius < contact_threshold,
-        qpos=record.qpos, valid=~fell_before)
+        qpos=record.qpos, valid=~(fell_before | diverged))
+
+
+_LOGGED_VALUES = ("base_pos", "base_rpy", "base_vel", "q", "qd", "q_des", "tau", "tau_raw",
+                  "feet_pos")
+
+
+def _finite_log(log: RolloutLog) -> RolloutLog:
+    """``log`` with its non-finite values set to 0. They occur only in the steps of a
+    diverged simulation, which are not valid; the metrics mask invalid steps by
+    multiplying, which a NaN would survive. Finite values are returned as they are."""
+    return log._replace(**{name: jnp.where(jnp.isfinite(v), v, jnp.zeros_like(v))
+                           for name in _LOGGED_VALUES for v in (getattr(log, name),)})
 
 
 def rollout_metrics(log: RolloutLog, base0, *, dt, warmup, total_mass, z_base, height_offset,
@@ -664,6 +680,7 @@ def rollout_metrics(log: RolloutLog, base0, *, dt, warmup, total_mass, z_base, h
       ``fall_time`` (s; the duration if no fall), ``lateral_drift`` (m),
       ``yaw_drift`` (rad), ``valid_time`` (s).
     """
+    log = _finite_log(log)
     alive = log.valid.astype(log.base_pos.dtype)
     valid = alive * (log.t > warmup + 0.5 * dt)
     n_valid = jnp.maximum(jnp.sum(valid), 1.0)

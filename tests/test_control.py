@@ -215,3 +215,28 @@ def test_rollout_metrics_take_the_horizon_from_the_log(planar_sim):
     assert float(m["fall_time"]) == pytest.approx(30 * sim.control_dt)
     assert float(m["valid_time"]) == pytest.approx(30 * sim.control_dt)
     assert float(m["distance"]) == pytest.approx(rec.base_pos[29, 0], rel=1e-5)
+
+
+def test_a_diverged_rollout_is_a_fall_with_finite_metrics(planar_sim):
+    # The state turns NaN at step 25 (no earlier fall): the steps before it count, the
+    # rollout has fallen, and no metric is NaN.
+    sim = planar_sim
+    rec = _record(np.random.default_rng(5), 50, 50)
+    nan_from = 25
+    rec = rec._replace(**{name: np.where(np.arange(50).reshape((-1,) + (1,) * (x.ndim - 1))
+                                         >= nan_from, np.nan, x)
+                          for name, x in rec._asdict().items() if name != "t"})
+    log = jax.jit(lambda r: derive_log(
+        r, jnp.asarray([0.0, 0.0, 0.3]), dt=sim.control_dt, foot_radius=sim._foot_radius,
+        contact_threshold=0.01, fall_height=0.15, fall_tilt=1.0))(
+        jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), rec))
+    valid = np.asarray(log.valid)
+    assert valid[:nan_from].all() and not valid[nan_from:].any()
+    m = jax.jit(functools.partial(
+        rollout_metrics, dt=sim.control_dt, warmup=0.0, total_mass=sim.total_mass,
+        height_offset=0.05, foot_radius=sim._foot_radius, limits=sim._limits))(
+        log, jnp.asarray([0.0, 0.0, 0.3]), z_base=jnp.float32(0.25))
+    assert all(np.isfinite(float(v)) for v in m.values()), m
+    assert float(m["fell"]) == 1.0
+    assert float(m["valid_time"]) == pytest.approx(nan_from * sim.control_dt)
+    assert float(m["distance"]) == pytest.approx(rec.base_pos[nan_from - 1, 0], rel=1e-5)
