@@ -19,12 +19,11 @@ from quad_jax import leg_mapping
 from quad_jax.gains import gain_ratios, per_leg_text
 from quad_jax.robot import LEG_NAMES, Robot
 
-__all__ = ["STAND_SECONDS", "STANDING_HEIGHT_FRACTION", "STANDING_TILT", "TIMING_STEPS",
+__all__ = ["STAND_SECONDS", "STANDING_HEIGHT_FRACTION", "TIMING_STEPS",
            "check_robot", "format_report", "standing_problem", "stand_test", "write_picture"]
 
 STAND_SECONDS = 2.0  # s of the stand test
 STANDING_HEIGHT_FRACTION = 0.8  # of the nominal base height, at the end of the stand test
-STANDING_TILT = 1.0  # rad from upright at most, at the end of the stand test (the fall tilt)
 TIMING_STEPS = 100  # MJX physics steps per timed call
 
 
@@ -103,16 +102,18 @@ def stand_test(robot: Robot, seconds: float = STAND_SECONDS) -> dict:
 def standing_problem(robot: Robot, z: float, upright: float, seconds: float) -> str | None:
     """Why a robot whose base ends a stand at height ``z`` with ``upright`` (the z
     component of its z axis) did not stand, or None if it did: its base must stay above
-    :data:`STANDING_HEIGHT_FRACTION` of the nominal height and within
-    :data:`STANDING_TILT` of upright."""
+    :data:`STANDING_HEIGHT_FRACTION` of the nominal height and tilt less than the
+    rollouts' fall tilt (``SimConfig.fall_tilt``) from upright."""
+    from quad_jax.rollout import SimConfig
+
     nominal = robot.spec.nominal_base_height
-    if np.isfinite(z) and z >= STANDING_HEIGHT_FRACTION * nominal \
-            and upright >= np.cos(STANDING_TILT):
+    min_upright = float(np.cos(SimConfig.fall_tilt))
+    if np.isfinite(z) and z >= STANDING_HEIGHT_FRACTION * nominal and upright >= min_upright:
         return None
     where = "not finite" if not np.isfinite(z) else (
         f"at z = {z:.3f} m ({z / nominal:.0%} of its nominal {nominal:.3f} m, at least "
         f"{STANDING_HEIGHT_FRACTION:.0%} needed), tilt cos = {upright:.2f} (at least "
-        f"{np.cos(STANDING_TILT):.2f} needed)")
+        f"{min_upright:.2f} needed)")
     return (f"robot {robot.spec.name!r} does not stand under its PD gains: after {seconds:g} s "
             f"of standing its base is {where}; check the spec's pd_gains, torque_limits and "
             "timestep (quad-jax robot check SPEC prints the suggested gains)")
