@@ -11,7 +11,9 @@ the control timestep :data:`CONTROL_TIMESTEP`. Each change it makes is described
 line; a model that already has these settings is left as it is. A loaded robot that does
 not stand still with these settings gets a longer line search
 (:data:`STANDING_LS_ITERATIONS`, tried by :func:`quad_jax.robot.load_robot`; MJX
-differentiates only a single solver iteration, so that stays).
+differentiates only a single solver iteration, so that stays); one whose starting trot
+makes the physics diverge at :data:`CONTROL_TIMESTEP` gets the first of
+:data:`STABLE_TIMESTEPS` at which it does not (a heavy body on light legs needs it).
 """
 
 from __future__ import annotations
@@ -19,13 +21,14 @@ from __future__ import annotations
 import mujoco
 
 __all__ = ["CONTROL_TIMESTEP", "SOLVER_ITERATIONS", "LS_ITERATIONS", "STANDING_LS_ITERATIONS",
-           "prepare_for_mjx",
+           "STABLE_TIMESTEPS", "prepare_for_mjx",
            "unprepared_settings"]
 
 CONTROL_TIMESTEP = 0.004  # s: the physics and PD rate of prepared models (250 Hz)
 SOLVER_ITERATIONS = 1
 LS_ITERATIONS = 5
 STANDING_LS_ITERATIONS = (10, 20)  # tried in order for a robot that does not stand with 5
+STABLE_TIMESTEPS = (0.003, 0.002)  # s, tried in order for a robot whose trot diverges
 FOOT_CONDIM = 3  # normal force and sliding friction (no torsional or rolling friction)
 
 

@@ -34,7 +34,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict
 
 from quad_jax import gains, leg_mapping
-from quad_jax.mjx_prepare import STANDING_LS_ITERATIONS, prepare_for_mjx, unprepared_settings
+from quad_jax.mjx_prepare import (STABLE_TIMESTEPS, STANDING_LS_ITERATIONS, prepare_for_mjx,
+                                  unprepared_settings)
 from quad_jax.robot_mjcf import (LEG_NAMES, Base, Ctx, Feet, RobotSpecError, broadcast,
                                  convert_actuators, find, floor_geom, imu_site, load_mjcf,
                                  resolve_actuators, resolve_base, resolve_feet,
@@ -670,8 +671,41 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
     )
     if prepared:  # a model the preparation changed (the built-ins are MJX-ready as written)
         robot = _standing_line_search(robot)
+        if sm.timestep is None:
+            robot = _stable_trot_timestep(ctx, robot)
     _log_loading(ctx, path, robot)
     return robot
+
+
+def _stable_trot_timestep(ctx: Ctx, robot: Robot) -> Robot:
+    """``robot``, or, if ``optimize``'s starting trot makes the physics diverge (the trot
+    test of ``quad-jax robot check``) at the prepared timestep, the same robot with the first of
+    :data:`~quad_jax.mjx_prepare.STABLE_TIMESTEPS` at which it does not, the change noted
+    in ``prepared`` (in place of the preparation's timestep line). With one solver
+    iteration a heavy body on light legs can diverge when the feet strike; a shorter step
+    keeps each contact solve closer to the converged one. If every timestep diverges, the
+    robot keeps its timestep and a note says so."""
+    from quad_jax.robot_check import trot_test  # it needs a loaded Robot
+
+    m = robot.mj_model
+    first = float(m.opt.timestep)
+    if not trot_test(robot)["diverged"]:
+        return robot
+    for step in (s for s in STABLE_TIMESTEPS if s < first):
+        m.opt.timestep = step
+        if not trot_test(robot)["diverged"]:
+            kept = tuple(c for c in robot.prepared if not c.startswith("timestep "))
+            mjcf_step = next((c.split()[1] for c in robot.prepared if c.startswith("timestep ")),
+                             f"{first:g}")
+            change = (f"timestep {mjcf_step} -> {step:g} s (at {first:g} s the starting trot "
+                      "diverges with one solver iteration)")
+            spec = dataclasses.replace(robot.spec, timestep=step)
+            return dataclasses.replace(robot, spec=spec, prepared=kept + (change,))
+    m.opt.timestep = first
+    note = (f"the starting trot diverges at every timestep tried ({first:g}, "
+            f"{', '.join(f'{s:g}' for s in STABLE_TIMESTEPS)} s); set a smaller 'timestep'")
+    ctx.notes.append(note)
+    return dataclasses.replace(robot, notes=robot.notes + (note,))
 
 
 def _log_loading(ctx: Ctx, path: Path, robot: Robot) -> None:

@@ -3,7 +3,9 @@
 :func:`check_robot` loads a robot and reports: the joint mapping and leg geometry derived
 from the MJCF, the leg model's agreement with MuJoCo's forward kinematics, the changes
 made for MJX, a stand test under the PD gains (native MuJoCo, the simulators' settle),
-the MJX physics steps per second on this machine, the PD gains with the suggested ones
+a trot test (``optimize``'s starting trot in native MuJoCo: does the physics stay
+finite), the MJX
+physics steps per second on this machine, the PD gains with the suggested ones
 and their warnings, and the suggested commanded speed. :func:`write_picture` draws the
 robot in its nominal stance with the leg frames.
 """
@@ -13,16 +15,19 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from quad_jax import leg_mapping
 from quad_jax.gains import gain_ratios, per_leg_text
 from quad_jax.robot import LEG_NAMES, Robot
 
-__all__ = ["STAND_SECONDS", "STANDING_HEIGHT_FRACTION", "TIMING_STEPS",
-           "check_robot", "format_report", "standing_problem", "stand_test", "write_picture"]
+__all__ = ["STAND_SECONDS", "STANDING_HEIGHT_FRACTION", "TIMING_STEPS", "TROT_SECONDS",
+           "check_robot", "format_report", "standing_problem", "stand_test", "trot_test",
+           "write_picture"]
 
 STAND_SECONDS = 2.0  # s of the stand test
+TROT_SECONDS = 2.0  # s of the trot test
 STANDING_HEIGHT_FRACTION = 0.8  # of the nominal base height, at the end of the stand test
 TIMING_STEPS = 100  # MJX physics steps per timed call
 
@@ -71,6 +76,7 @@ def check_robot(robot: Robot, timing: bool = True) -> dict:
         "torque_limits": list(spec.torque_limits),
         "warnings": list(robot.notes),
         "stand_test": stand_test(robot),
+        "trot_test": trot_test(robot),
         "mjx_steps_per_s": mjx_steps_per_second(robot) if timing else None,
         "suggested_speed_m_s": spec.walking_speed,
     }
@@ -97,6 +103,36 @@ def stand_test(robot: Robot, seconds: float = STAND_SECONDS) -> dict:
         "finite": finite,
         "problem": standing_problem(robot, z if finite else float("nan"), upright, seconds),
     }
+
+
+def trot_test(robot: Robot, seconds: float = TROT_SECONDS) -> dict:
+    """Walk the trot that ``quad-jax optimize`` starts from by default (its config's
+    ``initial_gait``) for ``seconds`` in native MuJoCo with the model's solver settings.
+    ``diverged``: the physics became unstable (MuJoCo's bad-acceleration warning, after
+    which it resets the state, or a non-finite state); a fall alone is the gait's, not the
+    physics', problem."""
+    from quad_jax import native
+    from quad_jax.optimize import initial_gait
+    from quad_jax.optimize_config import OptimizeConfig
+    from quad_jax.rollout import SimConfig, Simulator
+
+    sim = Simulator(robot, SimConfig(duration=seconds))
+    warnings = [0]
+
+    def watch(_, data):
+        warnings[0] = max(warnings[0], int(data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number))
+
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda _: None)  # the counter says it; no stderr, no log file
+    try:
+        log, metrics = native.native_rollout(sim, initial_gait(sim, OptimizeConfig()),
+                                             observer=watch)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    finite = bool(np.all(np.isfinite(log.qpos)))
+    return {"seconds": seconds, "timestep_s": float(robot.mj_model.opt.timestep),
+            "diverged": bool(warnings[0]) or not finite, "fell": bool(metrics["fell"]),
+            "mean_forward_velocity": metrics["mean_forward_velocity"]}
 
 
 def standing_problem(robot: Robot, z: float, upright: float, seconds: float) -> str | None:
@@ -166,6 +202,7 @@ def format_report(report: dict) -> str:
         f"{s['max_joint_error_rad']:.3f} rad, torque {s['torque_share_of_limit']:.0%} of the "
         f"limit, upright {s['upright']:.3f}" + ("" if s["finite"] else ", NOT FINITE")
         + ("" if s["problem"] is None else " -- FAILED"),
+        _trot_line(report["trot_test"]),
         f"PD gains: kp {per_leg_text(gn['kp'], jpl)}, kd {per_leg_text(gn['kd'], jpl)} "
         f"(kd dt/I up to {gn['max_kd_dt_over_inertia']:.2f}, kp dt^2/I up to "
         f"{gn['max_kp_dt2_over_inertia']:.2f}); suggested kp "
@@ -181,6 +218,14 @@ def format_report(report: dict) -> str:
     if s["problem"] is not None:
         lines.append(f"error: {s['problem']}")
     return "\n".join(lines)
+
+
+def _trot_line(t: dict) -> str:
+    if t["diverged"]:
+        return (f"trot test ({t['seconds']:g} s, the starting trot): the physics DIVERGES at "
+                f"timestep {t['timestep_s']:g} s")
+    return (f"trot test ({t['seconds']:g} s, the starting trot): stable, "
+            f"{t['mean_forward_velocity']:.2f} m/s, " + ("fell" if t["fell"] else "no fall"))
 
 
 def write_picture(robot: Robot, path: Path) -> None:

@@ -72,6 +72,7 @@ def _planar_spec(tmp_path, **changes):
     spec = yaml.safe_load(path.read_text())
     spec["mjcf"] = str((path.parent / spec["mjcf"]).resolve())
     spec.update(changes)
+    spec = {k: v for k, v in spec.items() if v is not None}
     out = tmp_path / "weak.yaml"
     out.write_text(yaml.safe_dump(spec))
     return out
@@ -106,3 +107,46 @@ def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch, t
     never = load_robot(spec)
     assert never.mj_model.opt.ls_iterations == 5 and len(never.prepared) == 1
     assert load_robot("planar").prepared == ()  # MJX-ready as written: not stand-tested here
+
+
+def _planar_at_2ms(tmp_path):
+    """A planar spec whose MJCF asks for 2 ms steps (a change the preparation makes)."""
+    from quad_jax.robot import builtin_spec_path
+
+    xml = builtin_spec_path("planar").parent / "planar.xml"
+    copy = tmp_path / "planar_2ms.xml"
+    copy.write_text(xml.read_text().replace('timestep="0.004"', 'timestep="0.002"', 1))
+    return _planar_spec(tmp_path, mjcf=str(copy), timestep=None)
+
+
+def test_a_robot_whose_trot_diverges_gets_a_shorter_timestep(monkeypatch, tmp_path):
+    real = robot_check.trot_test
+
+    def diverges_above_3ms(robot, seconds=robot_check.TROT_SECONDS):
+        result = real(robot, 0.1)
+        result["diverged"] = robot.mj_model.opt.timestep > 0.003
+        return result
+
+    monkeypatch.setattr(robot_check, "trot_test", diverges_above_3ms)
+    spec = _planar_at_2ms(tmp_path)
+    robot = load_robot(spec)
+    assert robot.mj_model.opt.timestep == robot.spec.timestep == 0.003
+    assert robot.prepared[-1] == ("timestep 0.002 -> 0.003 s (at 0.004 s the starting trot "
+                                  "diverges with one solver iteration)")
+    assert sum(c.startswith("timestep ") for c in robot.prepared) == 1
+
+    monkeypatch.setattr(robot_check, "trot_test", lambda robot, seconds=2.0: {"diverged": True})
+    never = load_robot(spec)
+    assert never.spec.timestep == 0.004 and "diverges at every timestep" in never.notes[-1]
+    given = load_robot(_planar_spec(tmp_path, mjcf=str(tmp_path / "planar_2ms.xml"),
+                                    timestep=0.004))
+    assert given.spec.timestep == 0.004 and not given.notes  # a timestep the spec gives stays
+
+
+def test_trot_test_tells_a_diverging_physics_from_a_stable_one(tmp_path):
+    stable = robot_check.trot_test(load_robot("go1"), seconds=0.5)
+    assert not stable["diverged"] and stable["timestep_s"] == 0.004
+    stiff = load_robot(_planar_spec(tmp_path, pd_gains={"kp": 1e4, "kd": 1e3},
+                                      torque_limits=[1e4, 1e4]))
+    assert robot_check.trot_test(stiff, seconds=0.5)["diverged"]
+    assert "DIVERGES" in robot_check._trot_line({**stable, "diverged": True})
