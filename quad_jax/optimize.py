@@ -263,6 +263,29 @@ def initial_gait(sim: Simulator, cfg: OptimizeConfig) -> GaitParams:
     return sim.default_gait(g.name, **overrides)
 
 
+START_MARGIN = 0.05  # of a bound's width: how far inside its bounds the start must lie
+
+
+def start_inside_bounds(start: GaitParams, bounds: SearchBounds, fields) -> tuple[GaitParams, list[str]]:
+    """``start`` with each optimised scalar field moved to within :data:`START_MARGIN` of
+    its bounds' width inside them, and one line per field moved. On the bounds the
+    search space's sigmoid saturates (no gradient moves the field); a start gait written
+    for a larger robot can lie beyond a small robot's robot-scaled bounds."""
+    moved, notes = {}, []
+    for name in fields:
+        b = getattr(bounds, name, None)
+        if b is None or b.high <= b.low:
+            continue
+        value = float(np.asarray(getattr(start, name)))
+        margin = START_MARGIN * (b.high - b.low)
+        inside = min(max(value, b.low + margin), b.high - margin)
+        if inside != value:
+            moved[name] = jnp.asarray(inside, getattr(start, name).dtype)
+            notes.append(f"initial_gait.{name} {value:g} is at or beyond its search bounds "
+                         f"[{b.low:g}, {b.high:g}]; starting from {inside:.4g}")
+    return start._replace(**moved), notes
+
+
 def with_robot_speed(cfg: OptimizeConfig, robot) -> OptimizeConfig:
     """``cfg`` with an unset ``objective.target_speed`` set to the robot's walking speed."""
     if cfg.objective.target_speed is not None:
@@ -299,8 +322,13 @@ class GaitOptimizer:
     def __init__(self, cfg: OptimizeConfig, robot=None):
         self.sim = build_simulator(cfg, robot=robot)
         self.cfg = cfg = with_robot_speed(cfg, self.sim.robot)
-        self.start_gait = initial_gait(self.sim, cfg)
-        self.space = SearchSpace(self.start_gait, self.sim.geometry, default_bounds(self.sim, cfg),
+        bounds = default_bounds(self.sim, cfg)
+        optimised = SearchSpace.optimised_fields(tuple(cfg.search_space.optimise))
+        self.start_gait, moved = start_inside_bounds(initial_gait(self.sim, cfg), bounds,
+                                                     optimised)
+        for note in moved:
+            warnings.warn(note, stacklevel=2)
+        self.space = SearchSpace(self.start_gait, self.sim.geometry, bounds,
                                  tuple(cfg.search_space.optimise))
         self.objective = objective_from_config(cfg)
         self.ranges = ranges_from_config(cfg)

@@ -104,8 +104,13 @@ class SearchSpace:
         self.base = per_leg_swing(base) if PER_LEG_SWING in optimise else base
         self.geometry = geometry
         self.bounds = bounds
-        self.fields = tuple(ALWAYS_OPTIMISED) + tuple(f for f in OPTIONAL_FIELDS if f in optimise)
+        self.fields = self.optimised_fields(optimise)
         self._check_reachable()
+
+    @staticmethod
+    def optimised_fields(optimise) -> tuple[str, ...]:
+        """The fields a space with these ``optimise`` choices optimises, in theta order."""
+        return tuple(ALWAYS_OPTIMISED) + tuple(f for f in OPTIONAL_FIELDS if f in optimise)
 
     # ------------------------------------------------------------- checks
     def _range(self, name):

@@ -78,3 +78,5 @@ def test_more_menagerie_quadrupeds_load_map_and_stand(name):
     hips = [robot.spec.hip_positions[i] for i in range(4)]
     assert hips[0][0] > 0 > hips[2][0] and hips[0][1] < 0 < hips[1][1]  # FR front right
     assert stand_test(robot)["problem"] is None
+    # Spot's starting trot diverges at 0.004 s with one solver iteration; the others' does not
+    assert robot.spec.timestep == (0.003 if name == "spot" else 0.004)

@@ -530,3 +530,18 @@ def test_a_first_iteration_without_a_finite_cost_stops_the_run():
     job._check_first_iteration(cfg, {"best_value": 3.2, "falls": 0.5})
     with pytest.raises(RunFailed, match="diverged in the first iteration.*falls 100%"):
         job._check_first_iteration(cfg, {"best_value": float("inf"), "falls": 1.0})
+
+
+def test_a_start_gait_beyond_the_bounds_starts_inside_them():
+    from quad_jax.optimize import START_MARGIN, start_inside_bounds
+    from quad_jax.planner import GaitParams
+    from quad_jax.search_space import Bounds, SearchBounds
+
+    start = GaitParams.create(step_length=0.16, step_height=0.06, z_base=0.2)
+    bounds = SearchBounds(step_length=Bounds(0.0, 0.1), z_base=Bounds(0.17, 0.21))
+    moved, notes = start_inside_bounds(start, bounds, ("step_length", "step_height", "z_base"))
+    assert float(moved.step_length) == pytest.approx(0.1 - START_MARGIN * 0.1)
+    assert float(moved.step_height) == pytest.approx(0.06) and float(moved.z_base) == pytest.approx(0.2)
+    assert len(notes) == 1 and "initial_gait.step_length 0.16" in notes[0] and "[0, 0.1]" in notes[0]
+    # fields that are not optimised stay where they are
+    assert start_inside_bounds(start, bounds, ("step_height",))[1] == []

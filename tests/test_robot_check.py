@@ -27,7 +27,9 @@ def test_report_states_mapping_geometry_check_stand_gains_and_speed(go1_report):
     assert r["gains"]["kp"] == [80.0] * 12 and len(r["gains"]["suggested_kd"]) == 12
     assert r["suggested_speed_m_s"] == 0.75 and r["mjx_steps_per_s"] is None
     text = robot_check.format_report(r)
-    for part in ("kinematic check", "stand test (2 s)", "suggested kp", "0.75 m/s"):
+    assert not r["trot_test"]["diverged"] and r["trot_test"]["timestep_s"] == 0.004
+    for part in ("kinematic check", "stand test (2 s)", "trot test (2 s, the starting trot): "
+                 "stable", "suggested kp", "0.75 m/s"):
         assert part in text
 
 
