@@ -21,7 +21,7 @@ from quad_jax.files import atomic_write_bytes
 from quad_jax.yaml_io import ConfigError, shorten
 
 CHECKPOINT_NAME = "checkpoint.npz"
-FORMAT = "quad_jax.checkpoint/1"
+FORMAT = "quad_jax.checkpoint/2"  # 2: phase offsets in theta are 4 search units per cycle
 MAX_CHECKPOINT_BYTES = 1 << 30
 
 

@@ -8,8 +8,12 @@ every candidate's stance and swing (the whole Bezier control polygon) is
 IK-reachable by construction. The swing bounds hold for every control point of
 every leg's polygon, so the check covers per-leg polygons (``per_leg_swing``) too.
 
-Phase offsets are periodic and need no bounds: ``offset = base + theta``
-(mod 1 inside the phase formula); the FR offset stays fixed as the reference.
+Phase offsets are periodic and need no bounds: ``offset = base + OFFSET_SCALE *
+theta`` (mod 1 inside the phase formula); the FR offset stays fixed as the reference.
+``OFFSET_SCALE`` is the steepest slope of a bounded field over a unit-wide range (the
+sigmoid's 1/4), so a step in ``theta`` (an optimiser step, a selection jitter, the initial
+spread) moves a phase offset as far, relative to its range of one cycle, as it moves any
+other field at most.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ OPTIONAL_FIELDS = ("step_time", "duty", "z_base", "penetration", "axial_support"
                    "stance_stiffness", "stance_damping", "offsets")
 # Not a field: one swing control polygon per leg, (4, N - 4, 2), instead of a shared one.
 PER_LEG_SWING = "per_leg_swing"
+OFFSET_SCALE = 0.25  # cycles per unit of theta
 OPTIMISE_CHOICES = OPTIONAL_FIELDS + (PER_LEG_SWING,)
 
 
@@ -179,7 +184,8 @@ class SearchSpace:
                 lift = self._squash(theta[name][..., 1], self.bounds.swing_lift)
                 updates[name] = jnp.stack([x, lift], axis=-1)
             elif name == "offsets":
-                updates[name] = self.base.offsets + jnp.concatenate([jnp.zeros(1), theta[name]])
+                shift = OFFSET_SCALE * theta[name]
+                updates[name] = self.base.offsets + jnp.concatenate([jnp.zeros(1), shift])
         return self.base._replace(**updates)
 
     def from_params(self, params: GaitParams) -> dict:
@@ -205,7 +211,7 @@ class SearchSpace:
                                         self._unsquash(c[..., 1], self.bounds.swing_lift)], -1)
             elif name == "offsets":
                 d = np.asarray(params.offsets, dtype=float) - np.asarray(self.base.offsets)
-                theta[name] = (d[1:] + 0.5) % 1.0 - 0.5
+                theta[name] = ((d[1:] + 0.5) % 1.0 - 0.5) / OFFSET_SCALE
         dtype = self.base.step_time.dtype
         return {k: jnp.asarray(v, dtype) for k, v in theta.items()}
 
@@ -214,14 +220,13 @@ class SearchSpace:
         """``size`` candidates around ``start`` (default: the base gait).
 
         Candidate 0 is ``start`` itself; the others add Gaussian noise of
-        standard deviation ``spread`` in ``theta`` space (offsets: spread / 4).
+        standard deviation ``spread`` in ``theta`` space.
         """
         theta0 = self.from_params(self.base if start is None else start)
         keys = jax.random.split(key, len(theta0))
         pop = {}
         for k, (name, value) in zip(keys, sorted(theta0.items())):
-            scale = spread / 4 if name == "offsets" else spread
-            noise = scale * jax.random.normal(k, (size,) + value.shape, value.dtype)
+            noise = spread * jax.random.normal(k, (size,) + value.shape, value.dtype)
             noise = noise.at[0].set(0.0)
             pop[name] = value[None] + noise
         return pop

@@ -545,3 +545,23 @@ def test_a_start_gait_beyond_the_bounds_starts_inside_them():
     assert len(notes) == 1 and "initial_gait.step_length 0.16" in notes[0] and "[0, 0.1]" in notes[0]
     # fields that are not optimised stay where they are
     assert start_inside_bounds(start, bounds, ("step_height",))[1] == []
+
+
+def test_a_step_in_theta_moves_a_phase_offset_as_far_as_the_steepest_bounded_field():
+    from quad_jax.planner import GaitParams, LegGeometry
+    from quad_jax.search_space import OFFSET_SCALE, SearchSpace
+
+    base = GaitParams.create(z_base=0.45, offsets=(0.0, 0.5, 0.5, 0.0))
+    space = SearchSpace(base, LegGeometry(), optimise=("duty", "offsets"))
+    theta = space.from_params(base)
+    np.testing.assert_allclose(np.asarray(theta["offsets"]), 0.0, atol=1e-6)
+    step = {**theta, "offsets": theta["offsets"] + jnp.array([1.0, 0.0, -0.4]),
+            "duty": theta["duty"] + 1e-3}
+    moved = space.to_params(step)
+    np.testing.assert_allclose(np.asarray(moved.offsets), [0.0, 0.5 + OFFSET_SCALE, 0.5, -0.1],
+                               atol=1e-6)
+    # the duty (a sigmoid over its bounds' width) moves at most width / 4 per unit of theta
+    width = space.bounds.duty.high - space.bounds.duty.low
+    assert float(moved.duty - base.duty) <= OFFSET_SCALE * width * 1e-3 * (1 + 1e-3)
+    back = space.from_params(moved)["offsets"]
+    np.testing.assert_allclose(np.asarray(back), [1.0, 0.0, -0.4], atol=1e-5)
