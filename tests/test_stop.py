@@ -79,6 +79,17 @@ def test_quick_applies_its_overrides_below_set():
 
 
 # ------------------------------------------------------------------ the guard
+@pytest.fixture(autouse=True)
+def sigint_not_ignored():
+    """A shell starts background jobs with SIGINT ignored, and the guard rightly leaves an
+    ignored signal ignored; these tests need SIGINT delivered as in a terminal."""
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 def test_the_guard_stops_at_a_check_and_restores_the_handlers():
     before = {s: signal.getsignal(s) for s in stop.STOP_SIGNALS}
     wakeup = signal.set_wakeup_fd(-1)
