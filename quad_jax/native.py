@@ -121,7 +121,9 @@ def native_rollout(sim: Simulator, params: GaitParams, push: Push | None = None,
     Returns:
       ``(log, metrics)``: a :class:`~quad_jax.rollout.RolloutLog` of NumPy arrays (same
       fields, shapes and fall rule as the MJX rollout) and a dict of plain floats from
-      :func:`quad_jax.rollout.rollout_metrics`.
+      :func:`quad_jax.rollout.rollout_metrics`. From a step at which MuJoCo found the
+      accelerations unstable (it then resets the state) ``log.qpos`` is NaN, as in a
+      diverged MJX rollout, and the rollout has fallen there.
     """
     data = getattr(viewer, "d", None) if viewer is not None else None
     if data is None:
@@ -216,6 +218,10 @@ def _run(sim, params, data, push, realtime, viewer, num_steps, observer=None):
     base0 = data.xpos[base_id].copy()
     wall0 = time.perf_counter()
     watching = viewer is not None
+    # MuJoCo resets a state whose accelerations are unstable (and its warnings, then
+    # counts this one): a count above 0 means the rollout diverged.
+    unstable = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+    unstable.number, diverged_at = 0, None
     for i in range(n):
         q, qd = data.qpos[qadr].copy(), data.qvel[vadr].copy()
         with jax.enable_x64(True):
@@ -231,6 +237,8 @@ def _run(sim, params, data, push, realtime, viewer, num_steps, observer=None):
         rec.feet_pos[i] = data.geom_xpos[feet]
         rec.q[i], rec.qd[i], rec.tau[i], rec.tau_raw[i] = q, qd, tau, tau_raw
         rec.qpos[i] = data.qpos
+        if diverged_at is None and unstable.number:
+            diverged_at = i
         if observer is not None:
             observer(i, data)
         if watching:
@@ -243,6 +251,10 @@ def _run(sim, params, data, push, realtime, viewer, num_steps, observer=None):
             if ahead > 0:
                 time.sleep(ahead)
     data.xfrc_applied[base_id, :3] = 0.0
+    if diverged_at is not None:
+        # MuJoCo reset the diverged state and went on; as in MJX (where it turns NaN),
+        # the rollout has no state from that step on, so it counts as a fall there.
+        rec.qpos[diverged_at:] = np.nan
     fall_height = cfg.fall_height_fraction * float(np.asarray(sim.target_base_height(params)))
     with jax.enable_x64(True):
         log = _derive_log(rec, base0, dt=dt_c, foot_radius=radius,

@@ -108,8 +108,8 @@ def stand_test(robot: Robot, seconds: float = STAND_SECONDS) -> dict:
 def trot_test(robot: Robot, seconds: float = TROT_SECONDS) -> dict:
     """Walk the trot that ``quad-jax optimize`` starts from by default (its config's
     ``initial_gait``) for ``seconds`` in native MuJoCo with the model's solver settings.
-    ``diverged``: the physics became unstable (MuJoCo's bad-acceleration warning, after
-    which it resets the state, or a non-finite state); a fall alone is the gait's, not the
+    ``diverged``: the physics became unstable (MuJoCo found the accelerations unstable,
+    so the native rollout's state is NaN from there); a fall alone is the gait's, not the
     physics', problem."""
     from quad_jax import native
     from quad_jax.optimize import initial_gait
@@ -117,21 +117,15 @@ def trot_test(robot: Robot, seconds: float = TROT_SECONDS) -> dict:
     from quad_jax.rollout import SimConfig, Simulator
 
     sim = Simulator(robot, SimConfig(duration=seconds))
-    warnings = [0]
-
-    def watch(_, data):
-        warnings[0] = max(warnings[0], int(data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number))
-
     previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(lambda _: None)  # the counter says it; no stderr, no log file
+    mujoco.set_mju_user_warning(lambda _: None)  # the log says it; no stderr, no log file
     try:
-        log, metrics = native.native_rollout(sim, initial_gait(sim, OptimizeConfig()),
-                                             observer=watch)
+        log, metrics = native.native_rollout(sim, initial_gait(sim, OptimizeConfig()))
     finally:
         mujoco.set_mju_user_warning(previous)
     finite = bool(np.all(np.isfinite(log.qpos)))
     return {"seconds": seconds, "timestep_s": float(robot.mj_model.opt.timestep),
-            "diverged": bool(warnings[0]) or not finite, "fell": bool(metrics["fell"]),
+            "diverged": not finite, "fell": bool(metrics["fell"]),
             "mean_forward_velocity": metrics["mean_forward_velocity"]}
 
 
