@@ -348,8 +348,10 @@ def torque_limits(
             raise ctx.err(
                 "torque_limits",
                 f"not given, and neither the actuator of joint {jn!r} nor the joint has a "
-                "ctrlrange/forcerange/actuatorfrcrange to read it from; give torque_limits "
-                "in the spec",
+                "ctrlrange/forcerange/actuatorfrcrange to read it from (a position servo's "
+                "ctrlrange is a joint range, not a torque); give torque_limits in the spec, "
+                "N m per leg joint, e.g. from the motors' datasheet or the model's MJX "
+                "variant (quad-jax robot check then prints the stance load's share of it)",
             )
     return tuple(tl)
 

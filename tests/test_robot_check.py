@@ -152,3 +152,17 @@ def test_trot_test_tells_a_diverging_physics_from_a_stable_one(tmp_path):
                                       torque_limits=[1e4, 1e4]))
     assert robot_check.trot_test(stiff, seconds=0.5)["diverged"]
     assert "DIVERGES" in robot_check._trot_line({**stable, "diverged": True})
+
+
+def test_a_model_without_any_torque_limit_asks_for_torque_limits(tmp_path, capsys):
+    from quad_jax.robot import builtin_spec_path
+
+    xml = builtin_spec_path("planar").parent / "planar.xml"
+    copy = tmp_path / "unlimited.xml"
+    copy.write_text(xml.read_text().replace('<motor ctrllimited="true" ctrlrange="-60 60"/>',
+                                            '<motor ctrllimited="false"/>', 1))
+    spec = _planar_spec(tmp_path, mjcf=str(copy), torque_limits=None)
+    assert main(["robot", "check", str(spec), "--no-timing"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "weak.yaml: torque_limits: not given" in err[0]
+    assert "FR_hip" in err[0] and "give torque_limits in the spec" in err[0]
