@@ -266,7 +266,8 @@ def initial_gait(sim: Simulator, cfg: OptimizeConfig) -> GaitParams:
 START_MARGIN = 0.05  # of a bound's width: how far inside its bounds the start must lie
 
 
-def start_inside_bounds(start: GaitParams, bounds: SearchBounds, fields) -> tuple[GaitParams, list[str]]:
+def start_inside_bounds(start: GaitParams, bounds: SearchBounds,
+                        fields) -> tuple[GaitParams, list[str]]:
     """``start`` with each optimised scalar field moved to within :data:`START_MARGIN` of
     its bounds' width inside them, and one line per field moved. On the bounds the
     search space's sigmoid saturates (no gradient moves the field); a start gait written

@@ -669,19 +669,26 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
         suggested_kd=pd.suggested_kd,
         stance_load=load,
     )
-    if prepared:  # a model the preparation changed (the built-ins are MJX-ready as written)
-        robot = _standing_line_search(robot)
-        if sm.timestep is None:
-            robot = _stable_trot_timestep(ctx, robot)
+    robot = _stable_solver(ctx, sm, robot)
     _log_loading(ctx, path, robot)
     return robot
 
 
+def _stable_solver(ctx: Ctx, sm: _SpecModel, robot: Robot) -> Robot:
+    """A robot the preparation changed (the built-ins are MJX-ready as written) with the
+    line search it needs to stand and, unless the spec sets it, the timestep its trot
+    needs to stay finite."""
+    if not robot.prepared:
+        return robot
+    robot = _standing_line_search(robot)
+    return robot if sm.timestep is not None else _stable_trot_timestep(ctx, robot)
+
+
 def _stable_trot_timestep(ctx: Ctx, robot: Robot) -> Robot:
     """``robot``, or, if ``optimize``'s starting trot makes the physics diverge (the trot
-    test of ``quad-jax robot check``) at the prepared timestep, the same robot with the first of
-    :data:`~quad_jax.mjx_prepare.STABLE_TIMESTEPS` at which it does not, the change noted
-    in ``prepared`` (in place of the preparation's timestep line). With one solver
+    test of ``quad-jax robot check``) at the prepared timestep, the same robot with the
+    first of :data:`~quad_jax.mjx_prepare.STABLE_TIMESTEPS` at which it does not, the
+    change noted in ``prepared`` (in place of the preparation's timestep line). With one solver
     iteration a heavy body on light legs can diverge when the feet strike; a shorter step
     keeps each contact solve closer to the converged one. If every timestep diverges, the
     robot keeps its timestep and a note says so."""

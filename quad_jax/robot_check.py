@@ -4,10 +4,9 @@
 from the MJCF, the leg model's agreement with MuJoCo's forward kinematics, the changes
 made for MJX, a stand test under the PD gains (native MuJoCo, the simulators' settle),
 a trot test (``optimize``'s starting trot in native MuJoCo: does the physics stay
-finite), the MJX
-physics steps per second on this machine, the PD gains with the suggested ones
-and their warnings, and the suggested commanded speed. :func:`write_picture` draws the
-robot in its nominal stance with the leg frames.
+finite), the MJX physics steps per second on this machine, the PD gains with the
+suggested ones and their warnings, and the suggested commanded speed.
+:func:`write_picture` draws the robot in its nominal stance with the leg frames.
 """
 
 from __future__ import annotations

@@ -541,8 +541,10 @@ def test_a_start_gait_beyond_the_bounds_starts_inside_them():
     bounds = SearchBounds(step_length=Bounds(0.0, 0.1), z_base=Bounds(0.17, 0.21))
     moved, notes = start_inside_bounds(start, bounds, ("step_length", "step_height", "z_base"))
     assert float(moved.step_length) == pytest.approx(0.1 - START_MARGIN * 0.1)
-    assert float(moved.step_height) == pytest.approx(0.06) and float(moved.z_base) == pytest.approx(0.2)
-    assert len(notes) == 1 and "initial_gait.step_length 0.16" in notes[0] and "[0, 0.1]" in notes[0]
+    assert float(moved.step_height) == pytest.approx(0.06)
+    assert float(moved.z_base) == pytest.approx(0.2)
+    assert len(notes) == 1 and "initial_gait.step_length 0.16" in notes[0]
+    assert "[0, 0.1]" in notes[0]
     # fields that are not optimised stay where they are
     assert start_inside_bounds(start, bounds, ("step_height",))[1] == []
 
