@@ -52,3 +52,28 @@ def load_experiment(monkeypatch):
         return module
 
     return load
+
+
+# Gains and limits at which the planar robot's explicit PD makes its physics diverge.
+DIVERGING_PLANAR = {"pd_gains": {"kp": 1e4, "kd": 1e3}, "torque_limits": [1e4, 1e4]}
+
+
+@pytest.fixture
+def planar_spec(tmp_path):
+    """``planar_spec(**changes)``: the built-in planar spec with ``changes`` (a None value
+    removes the key), written to ``tmp_path / "weak.yaml"`` with an absolute MJCF path."""
+    import yaml
+
+    from quad_jax.robot import builtin_spec_path
+
+    def write(**changes):
+        path = builtin_spec_path("planar")
+        spec = yaml.safe_load(path.read_text())
+        spec["mjcf"] = str((path.parent / spec["mjcf"]).resolve())
+        spec.update(changes)
+        spec = {k: v for k, v in spec.items() if v is not None}
+        out = tmp_path / "weak.yaml"
+        out.write_text(yaml.safe_dump(spec))
+        return out
+
+    return write

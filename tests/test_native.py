@@ -162,18 +162,10 @@ def test_go1_mjx_and_native_agree():
     assert result["fell_agree"]
 
 
-def test_a_native_rollout_whose_physics_diverges_falls_where_mujoco_resets_it(tmp_path):
-    import yaml
+def test_a_native_rollout_whose_physics_diverges_falls_where_mujoco_resets_it(planar_spec):
+    from conftest import DIVERGING_PLANAR
 
-    from quad_jax.robot import builtin_spec_path, load_robot
-    from quad_jax.rollout import SimConfig, Simulator
-
-    path = builtin_spec_path("planar")
-    spec = yaml.safe_load(path.read_text())
-    spec.update(mjcf=str((path.parent / spec["mjcf"]).resolve()),
-                pd_gains={"kp": 1e4, "kd": 1e3}, torque_limits=[1e4, 1e4])
-    (tmp_path / "stiff.yaml").write_text(yaml.safe_dump(spec))
-    sim = Simulator(load_robot(tmp_path / "stiff.yaml"), SimConfig(duration=2.0))
+    sim = Simulator(load_robot(planar_spec(**DIVERGING_PLANAR)), SimConfig(duration=2.0))
     log, metrics = native.native_rollout(sim, sim.default_gait(step_time=0.4, step_length=0.16))
     bad = ~np.all(np.isfinite(log.qpos), axis=-1)
     first = int(np.argmax(bad))

@@ -10,6 +10,8 @@ from quad_jax import robot_check
 from quad_jax.cli import main
 from quad_jax.robot import load_robot
 
+from conftest import DIVERGING_PLANAR
+
 
 @pytest.fixture(scope="module")
 def go1_report():
@@ -65,30 +67,15 @@ def test_standing_problem_names_height_or_tilt():
     assert "not finite" in robot_check.standing_problem(robot, float("nan"), 1.0, 2.0)
 
 
-def _planar_spec(tmp_path, **changes):
-    import yaml
-
-    from quad_jax.robot import builtin_spec_path
-
-    path = builtin_spec_path("planar")
-    spec = yaml.safe_load(path.read_text())
-    spec["mjcf"] = str((path.parent / spec["mjcf"]).resolve())
-    spec.update(changes)
-    spec = {k: v for k, v in spec.items() if v is not None}
-    out = tmp_path / "weak.yaml"
-    out.write_text(yaml.safe_dump(spec))
-    return out
-
-
-def test_cli_robot_that_cannot_stand_prints_the_report_and_exits_2(tmp_path, capsys):
-    spec = _planar_spec(tmp_path, pd_gains={"kp": 0.5, "kd": 0.05})
+def test_cli_robot_that_cannot_stand_prints_the_report_and_exits_2(capsys, planar_spec):
+    spec = planar_spec(pd_gains={"kp": 0.5, "kd": 0.05})
     assert main(["robot", "check", str(spec), "--no-timing"]) == 2
     out = capsys.readouterr().out
     assert "stand test (2 s)" in out and "-- FAILED" in out
     assert out.strip().splitlines()[-1].startswith("error: robot 'planar' does not stand")
 
 
-def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch, tmp_path):
+def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch, planar_spec):
     real = robot_check.stand_test
 
     def stands_from_ten(robot, seconds=robot_check.STAND_SECONDS):
@@ -98,7 +85,7 @@ def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch, t
         return result
 
     monkeypatch.setattr(robot_check, "stand_test", stands_from_ten)
-    spec = _planar_spec(tmp_path, timestep=0.002)  # a change the preparation makes
+    spec = planar_spec(timestep=0.002)  # a change the preparation makes
     robot = load_robot(spec)
     assert (robot.mj_model.opt.iterations, robot.mj_model.opt.ls_iterations) == (1, 10)
     assert robot.prepared == ("timestep 0.004 -> 0.002 s",
@@ -111,17 +98,17 @@ def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch, t
     assert load_robot("planar").prepared == ()  # MJX-ready as written: not stand-tested here
 
 
-def _planar_at_2ms(tmp_path):
+def _planar_at_2ms(tmp_path, planar_spec):
     """A planar spec whose MJCF asks for 2 ms steps (a change the preparation makes)."""
     from quad_jax.robot import builtin_spec_path
 
     xml = builtin_spec_path("planar").parent / "planar.xml"
     copy = tmp_path / "planar_2ms.xml"
     copy.write_text(xml.read_text().replace('timestep="0.004"', 'timestep="0.002"', 1))
-    return _planar_spec(tmp_path, mjcf=str(copy), timestep=None)
+    return planar_spec(mjcf=str(copy), timestep=None)
 
 
-def test_a_robot_whose_trot_diverges_gets_a_shorter_timestep(monkeypatch, tmp_path):
+def test_a_robot_whose_trot_diverges_gets_a_shorter_timestep(monkeypatch, tmp_path, planar_spec):
     real = robot_check.trot_test
 
     def diverges_above_3ms(robot, seconds=robot_check.TROT_SECONDS):
@@ -130,7 +117,7 @@ def test_a_robot_whose_trot_diverges_gets_a_shorter_timestep(monkeypatch, tmp_pa
         return result
 
     monkeypatch.setattr(robot_check, "trot_test", diverges_above_3ms)
-    spec = _planar_at_2ms(tmp_path)
+    spec = _planar_at_2ms(tmp_path, planar_spec)
     robot = load_robot(spec)
     assert robot.mj_model.opt.timestep == robot.spec.timestep == 0.003
     assert robot.prepared[-1] == ("timestep 0.002 -> 0.003 s (at 0.004 s the starting trot "
@@ -140,28 +127,27 @@ def test_a_robot_whose_trot_diverges_gets_a_shorter_timestep(monkeypatch, tmp_pa
     monkeypatch.setattr(robot_check, "trot_test", lambda robot, seconds=2.0: {"diverged": True})
     never = load_robot(spec)
     assert never.spec.timestep == 0.004 and "diverges at every timestep" in never.notes[-1]
-    given = load_robot(_planar_spec(tmp_path, mjcf=str(tmp_path / "planar_2ms.xml"),
+    given = load_robot(planar_spec(mjcf=str(tmp_path / "planar_2ms.xml"),
                                     timestep=0.004))
     assert given.spec.timestep == 0.004 and not given.notes  # a timestep the spec gives stays
 
 
-def test_trot_test_tells_a_diverging_physics_from_a_stable_one(tmp_path):
+def test_trot_test_tells_a_diverging_physics_from_a_stable_one(planar_spec):
     stable = robot_check.trot_test(load_robot("go1"), seconds=0.5)
     assert not stable["diverged"] and stable["timestep_s"] == 0.004
-    stiff = load_robot(_planar_spec(tmp_path, pd_gains={"kp": 1e4, "kd": 1e3},
-                                      torque_limits=[1e4, 1e4]))
+    stiff = load_robot(planar_spec(**DIVERGING_PLANAR))
     assert robot_check.trot_test(stiff, seconds=0.5)["diverged"]
     assert "DIVERGES" in robot_check._trot_line({**stable, "diverged": True})
 
 
-def test_a_model_without_any_torque_limit_asks_for_torque_limits(tmp_path, capsys):
+def test_a_model_without_any_torque_limit_asks_for_torque_limits(tmp_path, capsys, planar_spec):
     from quad_jax.robot import builtin_spec_path
 
     xml = builtin_spec_path("planar").parent / "planar.xml"
     copy = tmp_path / "unlimited.xml"
     copy.write_text(xml.read_text().replace('<motor ctrllimited="true" ctrlrange="-60 60"/>',
                                             '<motor ctrllimited="false"/>', 1))
-    spec = _planar_spec(tmp_path, mjcf=str(copy), torque_limits=None)
+    spec = planar_spec(mjcf=str(copy), torque_limits=None)
     assert main(["robot", "check", str(spec), "--no-timing"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "weak.yaml: torque_limits: not given" in err[0]
