@@ -88,8 +88,7 @@ def cmaes(opt: GaitOptimizer, budget: int, population: int = 16, sigma: float = 
 
 def random_search(opt: GaitOptimizer, budget: int, batch: int = 16, spread: float = 1.5,
                   seed: int = 0) -> BaselineResult:
-    """Gaussian samples in ``theta`` around the start gait (sigmoid maps them into bounds),
-    every coordinate drawn on its own (per-leg swings and phase offsets included)."""
+    """Gaussian samples in ``theta`` around the start gait (sigmoid maps them into bounds)."""
     score = _population_loss(opt)
     per_batch = batch * opt.cfg.randomization.num_models
     key = jax.random.PRNGKey(seed)
@@ -97,8 +96,7 @@ def random_search(opt: GaitOptimizer, budget: int, batch: int = 16, spread: floa
     t0, elapsed = time.perf_counter(), []
     for i in range(max(1, budget // per_batch)):
         # Candidate 0 of each draw is the start gait itself: keep it in the first batch only.
-        pop = opt.space.initial_population(jax.random.fold_in(key, i), batch + 1, spread,
-                                           symmetric=False)
+        pop = opt.space.initial_population(jax.random.fold_in(key, i), batch + 1, spread)
         pop = jax.tree.map(lambda x: x[:batch] if i == 0 else x[1:], pop)
         values = np.asarray(score(pop, opt.iteration_key(i)))
         values = np.where(np.isfinite(values), values, np.inf)

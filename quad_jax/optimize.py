@@ -111,7 +111,7 @@ def population_step(loss_fn, estimator, optimizer, theta, opt_state, key,
 
 
 def select_population(theta, opt_state, values, key, fraction: float, jitter: float,
-                      islands: int = 1, shape_noise=None):
+                      islands: int = 1):
     """Truncation selection: the worst candidates restart from jittered copies of the best.
 
     The population is split into ``islands`` equal blocks of consecutive candidates
@@ -129,8 +129,6 @@ def select_population(theta, opt_state, values, key, fraction: float, jitter: fl
       fraction: share of each island replaced, in (0, 1).
       jitter: noise std in the unconstrained search space.
       islands: number of blocks; must divide ``P``.
-      shape_noise: maps the jitter (a ``theta``-shaped pytree) to the jitter applied, e.g.
-        :meth:`SearchSpace.symmetric`; ``None`` applies it as drawn.
 
     Returns:
       ``(theta, opt_state)`` with the same structure and shapes.
@@ -149,16 +147,13 @@ def select_population(theta, opt_state, values, key, fraction: float, jitter: fl
     replaced = jnp.zeros(size, bool).at[worst].set(True)
     leaves, treedef = jax.tree.flatten(theta)
     keys = jax.random.split(key, len(leaves))
-    noise = jax.tree.unflatten(treedef, [jitter * jax.random.normal(k, x.shape, x.dtype)
-                                         for x, k in zip(leaves, keys)])
-    if shape_noise is not None:
-        noise = shape_noise(noise)
 
-    def copy_and_jitter(x, n):
+    def copy_and_jitter(x, leaf_key):
+        noise = jitter * jax.random.normal(leaf_key, x.shape, x.dtype)
         mask = replaced.reshape((size,) + (1,) * (x.ndim - 1))
-        return x[source] + jnp.where(mask, n, 0.0)
+        return x[source] + jnp.where(mask, noise, 0.0)
 
-    theta = jax.tree.map(copy_and_jitter, theta, noise)
+    theta = jax.tree.unflatten(treedef, [copy_and_jitter(x, kk) for x, kk in zip(leaves, keys)])
     opt_state = jax.tree.map(lambda x: x[source] if getattr(x, "ndim", 0) else x, opt_state)
     return theta, opt_state
 
@@ -376,8 +371,7 @@ class GaitOptimizer:
                                      differentiates=est.name != "zeroth_order")
         pop = cfg.population
         self._select = jax.jit(lambda th, st, v, k: select_population(
-            th, st, v, k, pop.select_fraction, pop.select_jitter, pop.islands,
-            self.space.symmetric))
+            th, st, v, k, pop.select_fraction, pop.select_jitter, pop.islands))
 
     def make_loss(self, num_models: int, windowed: bool = False):
         """The training loss on gaits: ``loss(params, key)`` over ``num_models`` models

@@ -14,10 +14,6 @@ theta`` (mod 1 inside the phase formula); the FR offset stays fixed as the refer
 sigmoid's 1/4), so a step in ``theta`` (an optimiser step, a selection jitter, the initial
 spread) moves a phase offset as far, relative to its range of one cycle, as it moves any
 other field at most.
-
-Random exploration (the initial population's spread, the selection's jitter) keeps the
-start gait's symmetry (:meth:`SearchSpace.symmetric`): the legs' polygons move alike and
-the offsets stay, so only the gradient unties legs or shifts phases.
 """
 
 from __future__ import annotations
@@ -219,38 +215,18 @@ class SearchSpace:
         dtype = self.base.step_time.dtype
         return {k: jnp.asarray(v, dtype) for k, v in theta.items()}
 
-    def symmetric(self, noise: dict) -> dict:
-        """``noise`` (a ``theta``-shaped perturbation, any leading axes) that keeps the start
-        gait's symmetry: each leg's swing polygon gets leg FR's perturbation, and the
-        phase offsets none.
-
-        Random exploration (the initial spread, the selection jitter) goes through this, so
-        it searches the gaits the shared space has; legs untie and phases shift only
-        where the gradient takes them. Independent per-leg draws would give each candidate
-        four unrelated swings and legs out of step with their diagonal partner.
-        """
-        noise = dict(noise)
-        if "offsets" in noise:
-            noise["offsets"] = jnp.zeros_like(noise["offsets"])
-        if swing_is_per_leg(self.base) and "swing_controls" in noise:
-            swing = noise["swing_controls"]
-            noise["swing_controls"] = jnp.broadcast_to(swing[..., :1, :, :], swing.shape)
-        return noise
-
     def initial_population(self, key, size: int, spread: float = 0.5,
-                           start: GaitParams | None = None, symmetric: bool = True) -> dict:
+                           start: GaitParams | None = None) -> dict:
         """``size`` candidates around ``start`` (default: the base gait).
 
         Candidate 0 is ``start`` itself; the others add Gaussian noise of
-        standard deviation ``spread`` in ``theta`` space, through :meth:`symmetric`
-        unless ``symmetric`` is false (then every coordinate draws its own).
+        standard deviation ``spread`` in ``theta`` space.
         """
         theta0 = self.from_params(self.base if start is None else start)
         keys = jax.random.split(key, len(theta0))
-        noise = {}
+        pop = {}
         for k, (name, value) in zip(keys, sorted(theta0.items())):
-            draw = spread * jax.random.normal(k, (size,) + value.shape, value.dtype)
-            noise[name] = draw.at[0].set(0.0)
-        if symmetric:
-            noise = self.symmetric(noise)
-        return {name: theta0[name][None] + noise[name] for name in noise}
+            noise = spread * jax.random.normal(k, (size,) + value.shape, value.dtype)
+            noise = noise.at[0].set(0.0)
+            pop[name] = value[None] + noise
+        return pop

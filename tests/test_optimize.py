@@ -309,7 +309,7 @@ def test_per_leg_swing_search_space_round_trips_and_checks_every_leg():
     space = SearchSpace(base, LegGeometry(), optimise=("offsets", "per_leg_swing"))
     assert "per_leg_swing" not in space.fields
     assert space.base.swing_controls.shape == (4,) + base.swing_controls.shape
-    theta = space.initial_population(jax.random.PRNGKey(0), 3, spread=0.5, symmetric=False)
+    theta = space.initial_population(jax.random.PRNGKey(0), 3, spread=0.5)
     assert theta["swing_controls"].shape == (3, 4) + base.swing_controls.shape
     params = jax.vmap(space.to_params)(theta)
     assert params.swing_controls.shape == (3, 4) + base.swing_controls.shape
@@ -334,39 +334,6 @@ def test_per_leg_swing_search_space_round_trips_and_checks_every_leg():
         SearchSpace(base, LegGeometry()).from_params(per_leg_swing(base))
     with pytest.raises(ConfigError, match=r"search_space.optimise.*'per_leg'.*'per_leg_swing'"):
         load_optimize_config(None, ["search_space.optimise=[per_leg]"])
-
-
-def test_random_exploration_keeps_the_start_gaits_symmetry():
-    from quad_jax.planner import GaitParams, LegGeometry
-    from quad_jax.search_space import SearchSpace
-
-    base = GaitParams.create(z_base=0.45)
-    space = SearchSpace(base, LegGeometry(), optimise=("duty", "offsets", "per_leg_swing"))
-    key = jax.random.PRNGKey(0)
-    theta = space.initial_population(key, 5, spread=0.5)
-    params = jax.vmap(space.to_params)(theta)
-    swing = np.asarray(params.swing_controls)
-    assert np.ptp(swing[1:, 0], axis=0).max() > 0.05  # the candidates differ ...
-    for leg in (1, 2, 3):  # ... but each moves the four legs' polygons alike
-        np.testing.assert_array_equal(swing[:, leg], swing[:, 0])
-    np.testing.assert_array_equal(np.asarray(params.offsets),
-                                  np.broadcast_to(np.asarray(base.offsets), (5, 4)))
-    assert np.asarray(params.duty).std() > 0.01
-    # a shared-polygon space draws exactly what it drew before
-    shared = SearchSpace(base, LegGeometry(), optimise=("duty",))
-    same, own = (shared.initial_population(key, 5, symmetric=s) for s in (True, False))
-    for k in same:
-        np.testing.assert_array_equal(np.asarray(same[k]), np.asarray(own[k]))
-    # the selection's jitter goes through the same map: copies of a symmetric gait stay so
-    opt_state = ({"count": jnp.arange(5)},)
-    values = jnp.arange(5.0)
-    new, _ = select_population(theta, opt_state, values, key, fraction=0.4, jitter=0.3,
-                               shape_noise=space.symmetric)
-    assert not np.allclose(np.asarray(new["swing_controls"][3]), np.asarray(theta["swing_controls"][0]))
-    for leg in (1, 2, 3):
-        np.testing.assert_array_equal(np.asarray(new["swing_controls"][:, leg]),
-                                      np.asarray(new["swing_controls"][:, 0]))
-    np.testing.assert_array_equal(np.asarray(new["offsets"]), np.zeros((5, 3)))
 
 
 def test_the_highdim_config_optimises_at_least_48_scalars():
