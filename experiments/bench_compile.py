@@ -8,7 +8,7 @@ on one temporary persistent compilation cache: the first subprocess runs on the
 empty cache (cold), the second on what the first left there (warm). The functions:
 ``closed_loop`` (``jit(vmap(Simulator.rollout))`` returning all metrics, batch 256) and
 ``open_loop`` (``jit(vmap(scan(mjx.step)))``), compiled as the library does
-(``quad_jax.xla_options``: XLA's legacy CPU emitters for forward-only rollouts) and,
+(``quad_jax.core.xla_options``: XLA's legacy CPU emitters for forward-only rollouts) and,
 in two more subprocesses, the headline function with XLA's default emitters (its
 cache entries differ, so the first of those is cold too). Import and model set-up
 are timed apart (``import_s``, ``setup_s``). Targets: cold <= 20 s, warm <= 5 s.
@@ -39,7 +39,7 @@ def worker_compile(cfg: dict) -> None:
     """Cold / warm compile measurement with the persistent cache at cfg['cache_dir']."""
     t0 = time.perf_counter()
     import jax  # noqa: F401  (the import is part of import_s)
-    from quad_jax.rollout import mjx  # noqa: F401  imported quietly there (no Warp notice)
+    from quad_jax.sim.rollout import mjx  # noqa: F401  imported quietly there (no Warp notice)
 
     bh.enable_cache(cfg["cache_dir"])
     out = {"import_s": time.perf_counter() - t0, "functions": {}}
@@ -86,7 +86,7 @@ def run(args) -> dict:
             "definition": "total_s = trace+lower (lower_s) + XLA compile or cache load "
                           "(compile_s), in a fresh subprocess; import and model set-up "
                           "excluded (import_s, setup_s); emitters 'library' = "
-                          "quad_jax.xla_options' choice",
+                          "quad_jax.core.xla_options' choice",
         }
         # The same rollout with XLA's default emitters (its cache entries differ, so the
         # first one is cold too).

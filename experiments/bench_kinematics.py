@@ -8,7 +8,7 @@ of several repeats, JAX calls end with ``block_until_ready``, the first
 (compiling) call of every jitted function is reported separately, and each
 group of implementations is timed interleaved (round-robin).
 
-quad_jax's IK (``kinematics._planar_ik``) uses :func:`quad_jax.fastmath.atan2`
+quad_jax's IK (``kinematics._planar_ik``) uses :func:`quad_jax.gait.fastmath.atan2`
 (a polynomial atan2 built from jnp arithmetic, which XLA:CPU vectorises, where
 ``jnp.arctan2`` is one scalar libm call per element) and ONE fused atan2 for
 the hip angle, ``q1 = atan2(x d - z c, z d + x c)`` with ``c = l2 sin q2``,
@@ -21,7 +21,7 @@ the speed-up of the change is measured in the same run.
 1. IK throughput (targets/s) on N random reachable targets:
    (a) the tutorial's scalar ``inverse_kinematics`` in a Python loop (timed on a
        subset and scaled), (b) the same formulas vectorised in NumPy float64,
-   (c) ``jax.jit(jax.vmap(quad_jax.kinematics.inverse_kinematics))`` float32,
+   (c) ``jax.jit(jax.vmap(quad_jax.gait.kinematics.inverse_kinematics))`` float32,
    (d) the same in float64; plus the previous-IK baseline in float32/float64.
    Accuracy: max |q - q_numpy| of (c)/(d) on the same targets (float32 also
    against NumPy on the float32-rounded targets, which isolates the IK's own
@@ -61,8 +61,8 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from quad_jax import fastmath, kinematics  # noqa: E402
-from quad_jax.planner import (  # noqa: E402
+from quad_jax.gait import fastmath, kinematics  # noqa: E402
+from quad_jax.gait.planner import (  # noqa: E402
     GaitParams, LegGeometry, joint_target_series, joint_targets)
 
 L1 = L2 = 0.25

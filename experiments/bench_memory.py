@@ -2,7 +2,7 @@
 
 For each case (robot, estimator, population, horizon) the training step is lowered
 and compiled (not run) and ``memory_analysis()`` gives the bytes XLA plans to use;
-:func:`quad_jax.budget.rollout_bytes` gives the estimate checked before compiling.
+:func:`quad_jax.opt.budget.rollout_bytes` gives the estimate checked before compiling.
 The estimate must stay above the measurement (ratio >= 1) and not far above it.
 
     python experiments/bench_memory.py --out results/bench_memory [--quick]
@@ -19,9 +19,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench_harness as bh  # noqa: E402
-from quad_jax import budget  # noqa: E402
-from quad_jax.optimize import GaitOptimizer  # noqa: E402
-from quad_jax.optimize_config import load_optimize_config  # noqa: E402
+from quad_jax.opt import budget  # noqa: E402
+from quad_jax.opt.optimizer import GaitOptimizer  # noqa: E402
+from quad_jax.opt.config import load_optimize_config  # noqa: E402
 
 CASES = [  # robot, estimator, population, seconds
     ("planar", "first_order", 2, 1.5),

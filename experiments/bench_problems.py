@@ -22,11 +22,11 @@ INITIAL_STATE = "robot.make_data() (nominal stance, feet touching)"
 
 def hold_torques(robot, seconds: float = 0.5):
     """Joint torques that hold the nominal stance: mean PD torque over the last 0.1 s of
-    the library's native PD settle from ``robot.make_data()`` (:func:`quad_jax.rollout.settle`),
+    the library's native PD settle from ``robot.make_data()`` (:func:`quad_jax.robot.standing.settle`),
     as controls ``(nu,)`` (used as the open-loop bias)."""
     import numpy as np
 
-    from quad_jax.rollout import settle
+    from quad_jax.robot.standing import settle
 
     ctrl = np.zeros(robot.mj_model.nu)
     ctrl[np.array(robot.actuator_ids)] = settle(robot, seconds, hold_window=0.1)[1]
@@ -39,7 +39,7 @@ def make_problem(robot_name: str, batch: int, horizon: int, seed: int = 0):
     import mujoco
     import numpy as np
 
-    from quad_jax.robot import load_robot
+    from quad_jax.robot.loader import load_robot
 
     robot = load_robot(robot_name)
     m = robot.mj_model
@@ -72,11 +72,11 @@ def batch_tree(tree, batch: int):
 
 def jit_with(fn, emitters: str = "library", differentiates: bool = False,
              ynn: str | None = None):
-    """``jax.jit`` with XLA's code emitters chosen as ``quad_jax.xla_options`` does
+    """``jax.jit`` with XLA's code emitters chosen as ``quad_jax.core.xla_options`` does
     (``library``: legacy CPU emitters for forward-only rollouts, XLA's defaults where
     MJX is differentiated) or the same for every function (``default`` / ``legacy``);
     ``ynn``: YNN fusions ``off`` / ``on`` (default: the library's choice, off)."""
-    from quad_jax import xla_options
+    from quad_jax.core import xla_options
 
     choice = "auto" if emitters == "library" else emitters
     return xla_options.jit(fn, differentiates=differentiates, choice=choice, ynn=ynn)
@@ -86,7 +86,7 @@ def make_open_loop_fn(mjx_model, emitters: str = "library", ynn: str | None = No
     """``jit(vmap(rollout))``: scan ``mjx.step`` over ``ctrl[t]``; returns the final
     qpos, qvel and the qpos trajectory ``(B, H, nq)``."""
     import jax
-    from quad_jax.rollout import mjx  # imported quietly there (no Warp notice)
+    from quad_jax.sim.rollout import mjx  # imported quietly there (no Warp notice)
 
     def open_loop_rollout(data, ctrl):
         def step(d, u):
@@ -102,7 +102,7 @@ def make_open_loop_fn(mjx_model, emitters: str = "library", ynn: str | None = No
 def open_loop_inputs(robot_name: str, batch: int, horizon: int):
     """MJX model and the batched ``(data, float32 controls)`` of :func:`make_problem`."""
     import jax.numpy as jnp
-    from quad_jax.rollout import mjx  # imported quietly there (no Warp notice)
+    from quad_jax.sim.rollout import mjx  # imported quietly there (no Warp notice)
 
     robot, d0, _, ctrl = make_problem(robot_name, batch, horizon)
     model = mjx.put_model(robot.mj_model, impl="jax")
@@ -141,8 +141,8 @@ def gait_batch(sim, batch: int):
 
 
 def make_sim(robot_name: str, duration: float, **sim_config):
-    from quad_jax.robot import load_robot
-    from quad_jax.rollout import SimConfig, Simulator
+    from quad_jax.robot.loader import load_robot
+    from quad_jax.sim.rollout import SimConfig, Simulator
 
     return Simulator(load_robot(robot_name), SimConfig(duration=duration, **sim_config))
 

@@ -2,7 +2,7 @@
 
 Renders the same ``--frames`` frames (640x480, the tracking camera of a walking-pose
 robot moved along x) with the model's own visual settings (4x multisampling, 4096-pixel
-shadow map) and with ``quad_jax.render.render_settings`` (no multisampling, shadow map
+shadow map) and with ``quad_jax.sim.render.render_settings`` (no multisampling, shadow map
 of at most ``render.SHADOW_SIZE``), alternating the two ``--repeats`` times, and reports
 the median milliseconds per frame and their ratio. Writes JSON.
 
@@ -21,11 +21,11 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
-from quad_jax import render  # noqa: E402  (sets MUJOCO_GL before mujoco is imported)
+from quad_jax.sim import render  # noqa: E402  (sets MUJOCO_GL before mujoco is imported)
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from quad_jax.robot import load_robot  # noqa: E402
+from quad_jax.robot.loader import load_robot  # noqa: E402
 
 
 def frame_ms(renderer_model, data_model, frames: int) -> float:

@@ -1,6 +1,6 @@
 """MJX physics steps per second: built-in go1 vs third-party models, prepared or not.
 
-For each robot spec: the model as loaded (prepared for MJX, ``quad_jax.mjx_prepare``)
+For each robot spec: the model as loaded (prepared for MJX, ``quad_jax.robot.mjx_prepare``)
 and, for the third-party fixtures, the same spec with ``prepare_for_mjx: false`` and the
 MJCF's own timestep, and a "native" variant of the MJCF (every geom colliding, elliptic
 cones, 100 solver iterations, feet with condim 6: how models written for native MuJoCo
@@ -26,8 +26,8 @@ import mujoco
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
-from quad_jax.robot import load_robot  # noqa: E402
-from quad_jax.robot_check import mjx_steps_per_second  # noqa: E402
+from quad_jax.robot.loader import load_robot  # noqa: E402
+from quad_jax.jobs.robot_check import mjx_steps_per_second  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "tests" / "fixture_specs"

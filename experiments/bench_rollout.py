@@ -12,7 +12,7 @@ the same model, horizon, initial states and controls (``bench_problems.py``) for
 * ``native_1t`` / ``native_2t``: ``mujoco.rollout`` (a persistent
   ``mujoco.rollout.Rollout`` pool; ``nthread=0`` runs on the calling thread),
 * ``*_ynn_on``: both MJX rows with XLA's own choice of YNN fusions (the library
-  turns them off, ``quad_jax.xla_options``) at the preset's ``ynn_batches``,
+  turns them off, ``quad_jax.core.xla_options``) at the preset's ``ynn_batches``,
 timed interleaved (batch by batch, method order rotated every repeat), plus the
 ratios to ``native_2t`` and a check that MJX and native end states agree. Every
 timed call also records its process CPU time. Target: MJX >= 0.6x native (2 threads)
@@ -50,15 +50,15 @@ YNN_ON = parts.YNN_ON
 def worker_sharded(cfg: dict) -> None:
     """MJX with the batch sharded over 2 forced host devices; serves timing requests."""
     os.environ["JAX_PLATFORMS"] = "cpu"
-    from quad_jax.parallel import force_host_devices
+    from quad_jax.core.parallel import force_host_devices
 
     force_host_devices(cfg["devices"])
     import jax
     import jax.numpy as jnp
     import numpy as np
-    from quad_jax.rollout import mjx  # imported quietly there (no Warp notice)
+    from quad_jax.sim.rollout import mjx  # imported quietly there (no Warp notice)
 
-    from quad_jax.parallel import shard_leading_axis
+    from quad_jax.core.parallel import shard_leading_axis
 
     bh.enable_cache(cfg["cache_dir"])
     ndev = len(jax.devices())

@@ -24,7 +24,7 @@ class PhysicsBench:
         import mujoco
         import mujoco.rollout
         import numpy as np
-        from quad_jax.rollout import mjx  # imported quietly there (no Warp notice)
+        from quad_jax.sim.rollout import mjx  # imported quietly there (no Warp notice)
 
         self.args, self.preset, self.notes, self.log = args, preset, notes, log
         self.batches, self.native_batches, self.on_gpu = batches, native_batches, on_gpu
@@ -158,7 +158,7 @@ class PhysicsBench:
         import jax.numpy as jnp
         import mujoco
         import numpy as np
-        from quad_jax.rollout import mjx  # imported quietly there (no Warp notice)
+        from quad_jax.sim.rollout import mjx  # imported quietly there (no Warp notice)
 
         m, H, robot = self.m, self.H, self.robot
         bc = min(16, min(self.native_batches[-1], max(self.batches)))

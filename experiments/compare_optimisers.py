@@ -50,8 +50,8 @@ def run_method(method: str, cfg, budget: int, seed: int, baseline_batch: int = 1
     candidates after their last step, CMA-ES's mean and last generation)."""
     import jax
 
-    from quad_jax import baselines
-    from quad_jax.optimize import GaitOptimizer, with_iterations
+    from quad_jax.opt import baselines
+    from quad_jax.opt.optimizer import GaitOptimizer, with_iterations
 
     t0 = time.perf_counter()
     cfg = cfg.model_copy(update={"seed": seed})
@@ -133,7 +133,7 @@ def score_gaits(opt, gaits: list, num_models: int, seed: int, chunk: int = 8) ->
     import jax
     import jax.numpy as jnp
 
-    from quad_jax import xla_options
+    from quad_jax.core import xla_options
 
     loss = opt.make_loss(num_models)
     score = xla_options.jit(jax.vmap(loss, in_axes=(0, None)))
@@ -158,7 +158,7 @@ def final_candidates(run: dict, count: int) -> list:
 
 def rollouts_per_round(method: str, cfg, baseline_batch: int, grid_models: int) -> int:
     """Rollouts of one iteration / generation / batch of a method (its smallest budget)."""
-    from quad_jax import estimators
+    from quad_jax.opt import estimators
 
     models = cfg.randomization.num_models
     if method in GRADIENT_METHODS:
@@ -394,8 +394,8 @@ def main(argv=None) -> int:
     if args.resummarize:
         return resummarize(Path(args.out))
 
-    from quad_jax.cache import enable_compilation_cache
-    from quad_jax.optimize_config import load_optimize_config
+    from quad_jax.core.cache import enable_compilation_cache
+    from quad_jax.opt.config import load_optimize_config
 
     enable_compilation_cache()
     overrides = list(args.set)

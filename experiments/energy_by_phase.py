@@ -2,7 +2,7 @@
 
 Runs one gait on native MuJoCo (the nominal model, no push) and bins, by each leg's own
 phase (stance on ``[0, duty)``, swing after), the joints' positive and negative work as
-shares of the cost of transport (:func:`quad_jax.energy.energy_by_phase`) and the feet's
+shares of the cost of transport (:func:`quad_jax.sim.energy.energy_by_phase`) and the feet's
 normal contact force. It answers "why does this gait cost what it costs": e.g. negative
 knee work piled up just after touch-down with a force peak several times the weight
 share a stance foot carries on average (``m g / (4 duty)``) is a landing impact, not
@@ -37,7 +37,7 @@ def analyse(robot: str, gait: str | None, seconds: float, warmup: float, bins: i
     Args:
       robot: built-in robot name or robot spec YAML.
       gait: gait YAML (None: a built-in robot's shipped gait, a user robot's default trot;
-        see :func:`quad_jax.simulate.prepare`).
+        see :func:`quad_jax.jobs.simulate.prepare`).
       seconds: simulated time, s.
       warmup: start of the measured window, s (as the optimiser's ``sim.warmup``).
       bins: equal phase bins over ``[0, 1)``.
@@ -48,10 +48,12 @@ def analyse(robot: str, gait: str | None, seconds: float, warmup: float, bins: i
     import jax
     import jax.numpy as jnp
 
-    from quad_jax import gaits, native, simulate
-    from quad_jax.phase import leg_phases
-    from quad_jax.energy import energy_by_phase
-    from quad_jax.rollout import GRAVITY, SimConfig
+    from quad_jax.gait import gaits
+    from quad_jax.sim import native
+    from quad_jax.jobs import simulate
+    from quad_jax.gait.phase import leg_phases
+    from quad_jax.sim.energy import energy_by_phase
+    from quad_jax.sim.rollout import GRAVITY, SimConfig
 
     if not 0.0 <= warmup < seconds:
         raise ValueError(f"warmup must lie in [0, seconds={seconds}), got {warmup}")

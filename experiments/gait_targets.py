@@ -52,12 +52,13 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None,
     """
     import jax
 
-    from quad_jax import baselines, xla_options
-    from quad_jax.gait_config import LegConfig, write_gait_file
-    from quad_jax.optimize import GaitOptimizer
-    from quad_jax.job import select_best, selection_scores, verify_gaits
-    from quad_jax.search_space import SCALAR_FIELDS
-    from quad_jax.energy import energy_breakdown
+    from quad_jax.opt import baselines
+    from quad_jax.core import xla_options
+    from quad_jax.gait.config import LegConfig, write_gait_file
+    from quad_jax.opt.optimizer import GaitOptimizer
+    from quad_jax.jobs.optimize import select_best, selection_scores, verify_gaits
+    from quad_jax.opt.search_space import SCALAR_FIELDS
+    from quad_jax.sim.energy import energy_breakdown
 
     t0 = time.perf_counter()
     opt = GaitOptimizer(cfg)
@@ -141,9 +142,9 @@ def experiment_config(args):
     ``--robot`` and ``--speed`` override the config only when given, so
     ``--config configs/optimize_trot_go1.yaml`` alone runs go1 at its 0.8 m/s.
     """
-    from quad_jax.optimize import with_robot_speed
-    from quad_jax.optimize_config import load_optimize_config
-    from quad_jax.robot import load_robot
+    from quad_jax.opt.optimizer import with_robot_speed
+    from quad_jax.opt.config import load_optimize_config
+    from quad_jax.robot.loader import load_robot
 
     base = list(args.set) + ([f"robot={args.robot}"] if args.robot else [])
     speed = [f"objective.target_speed={args.speed}"] if args.speed is not None else []
@@ -184,8 +185,8 @@ def main(argv=None) -> int:
             "evaluation.push.start=[0.2, 0.3]"]
         args.grid_models = 1
 
-    from quad_jax.cache import enable_compilation_cache
-    from quad_jax.optimize_config import load_optimize_config
+    from quad_jax.core.cache import enable_compilation_cache
+    from quad_jax.opt.config import load_optimize_config
 
     enable_compilation_cache()
     out_dir = Path(args.out)

@@ -163,8 +163,8 @@ def term_gradients(opt, theta, eps, keys, sigma: float) -> dict:
 
 def variant_loss(opt, changes: dict):
     """The training loss of ``opt`` with a variant's rollout settings: ``(loss, sim)``."""
-    from quad_jax.evaluate import make_gait_loss
-    from quad_jax.rollout import Simulator
+    from quad_jax.opt.evaluate import make_gait_loss
+    from quad_jax.sim.rollout import Simulator
 
     # every variant starts from whole-rollout backpropagation
     sim_changes = {"window_steps": None, "truncation_window": None,
@@ -225,7 +225,7 @@ def plot(result: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from quad_jax.files import atomic_path
+    from quad_jax.core.files import atomic_path
 
     names = list(result["variants"])
     rows = [result["variants"][n] for n in names]
@@ -271,11 +271,11 @@ def main(argv=None) -> int:
 
     import jax
 
-    from quad_jax.cache import enable_compilation_cache
-    from quad_jax.files import write_json
-    from quad_jax.gait_config import gait_params, load_gait_file
-    from quad_jax.optimize import GaitOptimizer
-    from quad_jax.optimize_config import load_optimize_config
+    from quad_jax.core.cache import enable_compilation_cache
+    from quad_jax.core.files import write_json
+    from quad_jax.gait.config import gait_params, load_gait_file
+    from quad_jax.opt.optimizer import GaitOptimizer
+    from quad_jax.opt.config import load_optimize_config
 
     enable_compilation_cache()
     overrides = list(args.set) + (QUICK_OVERRIDES if args.quick else [])

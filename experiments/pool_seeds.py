@@ -52,7 +52,7 @@ def load_run(path: Path) -> dict:
 
 
 def _default_config() -> dict:
-    from quad_jax.optimize_config import OptimizeConfig
+    from quad_jax.opt.config import OptimizeConfig
 
     return OptimizeConfig().model_dump()
 

@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
-from quad_jax.robot import Robot, load_robot
+from quad_jax.robot.loader import Robot, load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "tests" / "fixture_specs"
@@ -84,7 +84,7 @@ def mjx_check(robot: Robot, seconds: float = 1.0) -> dict:
     import jax.numpy as jnp
     from mujoco import mjx
 
-    from quad_jax.robot import mjx_model
+    from quad_jax.robot.loader import mjx_model
 
     mx = mjx_model(robot)
     s = robot.spec

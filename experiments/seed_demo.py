@@ -22,8 +22,8 @@ def main(argv=None) -> int:
                         help="gait YAML in the tutorial's format (e.g. configs/gait_config.yaml)")
     args = parser.parse_args(argv)
 
-    from quad_jax.gait_config import ConfigError
-    from quad_jax.demo import run_seed_demo
+    from quad_jax.gait.config import ConfigError
+    from quad_jax.jobs.demo import run_seed_demo
 
     try:
         result = run_seed_demo(args.out, config_path=args.config)

@@ -1,9 +1,9 @@
 """Do the shipped gaits walk? Each built-in robot's shipped gait on unseen pushed rollouts.
 
-For every built-in robot with a shipped gait (``quad_jax/robots/<name>_gait.yaml``, the
+For every built-in robot with a shipped gait (``quad_jax/robot/models/<name>_gait.yaml``, the
 gait ``quad-jax simulate`` and ``replay`` run without ``--gait``) this script simulates
 the gait with MJX on N randomised models with one random base push each, as
-``quad-jax optimize``'s verification does (:func:`quad_jax.evaluate.make_verification`
+``quad-jax optimize``'s verification does (:func:`quad_jax.opt.evaluate.make_verification`
 with the randomisation ranges, verification pushes, horizon and objective of the config
 that produced the gait), but on another seed (``--seed``, default 7; the optimiser's
 verification uses 2024 and its selection 2025), so the models and pushes are unseen.
@@ -11,7 +11,7 @@ verification uses 2024 and its selection 2025), so the models and pushes are uns
 Writes ``DIR/shipped_gaits.json`` (per robot: commanded speed; per-rollout speeds, falls
 and pushes; the speeds' median/min/max; falls; tracking error of the mean and median speed
 vs the commanded one; the verification summary of
-:func:`quad_jax.evaluate.summarize_verification`; wall time) and prints a Markdown table.
+:func:`quad_jax.opt.evaluate.summarize_verification`; wall time) and prints a Markdown table.
 
 Usage:
     python experiments/shipped_gaits.py --out results/shipped_gaits            # 32 rollouts
@@ -54,13 +54,15 @@ def verify_shipped(robot_name: str, num_rollouts: int, seed: int,
     """
     import jax
 
-    from quad_jax import gait_config, shipped_gaits, xla_options
-    from quad_jax.evaluate import make_verification, summarize_verification
-    from quad_jax.objectives import Objective
-    from quad_jax.optimize import build_simulator, push_ranges_from_config, ranges_from_config
-    from quad_jax.optimize_config import load_optimize_config
-    from quad_jax.randomize import random_pushes
-    from quad_jax.robot import load_robot
+    from quad_jax.gait import config as gait_config
+    from quad_jax.robot import shipped_gaits
+    from quad_jax.core import xla_options
+    from quad_jax.opt.evaluate import make_verification, summarize_verification
+    from quad_jax.opt.objectives import Objective
+    from quad_jax.opt.optimizer import build_simulator, push_ranges_from_config, ranges_from_config
+    from quad_jax.opt.config import load_optimize_config
+    from quad_jax.sim.randomize import random_pushes
+    from quad_jax.robot.loader import load_robot
 
     robot = load_robot(robot_name)
     path = shipped_gaits.shipped_gait_of(robot)
@@ -154,10 +156,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    from quad_jax import shipped_gaits
-    from quad_jax.cache import enable_compilation_cache
-    from quad_jax.files import write_json
-    from quad_jax.robot import BUILTIN_ROBOTS
+    from quad_jax.robot import shipped_gaits
+    from quad_jax.core.cache import enable_compilation_cache
+    from quad_jax.core.files import write_json
+    from quad_jax.robot.loader import BUILTIN_ROBOTS
 
     if args.seeds < 1:
         print(f"--seeds must be at least 1, got {args.seeds}", file=sys.stderr)

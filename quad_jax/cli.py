@@ -21,7 +21,7 @@ import logging
 import os
 import sys
 
-from quad_jax.errors import ConfigError, RunFailed, RunInterrupted
+from quad_jax.core.errors import ConfigError, RunFailed, RunInterrupted
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -47,7 +47,7 @@ def _add_demo_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _cmd_demo(args) -> int:
-    from quad_jax.demo import run_seed_demo
+    from quad_jax.jobs.demo import run_seed_demo
 
     result = run_seed_demo(args.out, config_path=args.config)
     print(f"wrote {', '.join(result['files'].values())}")
@@ -60,7 +60,7 @@ def _add_robot_gait_arguments(parser) -> None:
     parser.add_argument("--gait", default=None, metavar="GAIT.yaml",
                         help="gait YAML (tutorial format or a best gait written by optimise; its "
                              "'swing' key picks sine/bezier; default: a built-in robot's shipped, "
-                             "verified gait, quad_jax/robots/<robot>_gait.yaml, with its commanded "
+                             "verified gait, quad_jax/robot/models/<robot>_gait.yaml, with its commanded "
                              "speed; a user robot spec's default trot)")
     parser.add_argument("--seconds", type=float, default=4.0, metavar="S",
                         help="simulated time, s (default: %(default)s)")
@@ -74,7 +74,7 @@ def _usage_error(message: str):
 
 def _prepare_simulation(args):
     """Load robot + gait for simulate/replay (raises on bad input)."""
-    from quad_jax import simulate
+    from quad_jax.jobs import simulate
 
     return simulate.prepare(args.robot, args.gait, args.seconds, args.swing)
 
@@ -95,8 +95,8 @@ def _add_simulate_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _cmd_simulate(args) -> int:
-    from quad_jax import simulate
-    from quad_jax.files import prepare_output_dir
+    from quad_jax.jobs import simulate
+    from quad_jax.core.files import prepare_output_dir
 
     setup = _prepare_simulation(args)
     prepare_output_dir(args.out)
@@ -120,7 +120,7 @@ def _add_replay_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _cmd_replay(args) -> int:
-    from quad_jax import simulate
+    from quad_jax.jobs import simulate
 
     setup = _prepare_simulation(args)
     simulate.replay_setup(setup, realtime=not args.no_realtime, progress=True)
@@ -154,7 +154,7 @@ def _add_optimize_parser(subparsers) -> argparse.ArgumentParser:
                         help="a smoke run of the whole pipeline in about a minute on a CPU "
                              "(4 iterations of 4 candidates, short rollouts, a small selection "
                              "and verification, no video; QUICK_OVERRIDES in "
-                             "quad_jax/optimize_config.py); --set still overrides it")
+                             "quad_jax/opt/config.py); --set still overrides it")
     parser.add_argument("--devices", default=None, metavar="N",
                         help="CPU devices to split the population over (XLA host devices): "
                              "'auto' = one per CPU core (default: the config's 'devices', "
@@ -184,7 +184,7 @@ def _request_host_devices(count: int) -> None:
 
 
 def _cmd_optimize(args) -> int:
-    from quad_jax.optimize_config import load_optimize_config
+    from quad_jax.opt.config import load_optimize_config
 
     # The config is read before JAX's backend starts: its 'devices' sets the device count
     # (one per core by default). Once the backend runs (a second call in one process),
@@ -194,8 +194,8 @@ def _cmd_optimize(args) -> int:
     if not _jax_backend_started():
         _request_host_devices(requested or os.cpu_count() or 1)
     cfg = cfg.model_copy(update={"devices": requested})
-    from quad_jax.cache import enable_compilation_cache
-    from quad_jax.job import run_optimization
+    from quad_jax.core.cache import enable_compilation_cache
+    from quad_jax.jobs.optimize import run_optimization
 
     enable_compilation_cache()
     run_optimization(cfg, args.out, resume=args.resume, force=args.force, progress=True,
@@ -236,11 +236,12 @@ def _add_robot_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _cmd_robot_check(args) -> int:
-    from quad_jax import robot_check
-    from quad_jax.files import prepare_output_dir, write_json
-    from quad_jax.robot import load_robot
+    from quad_jax.jobs import robot_check
+    from quad_jax.core.files import prepare_output_dir, write_json
+    from quad_jax.opt.start_gait import with_stable_timestep
+    from quad_jax.robot.loader import load_robot
 
-    robot = load_robot(args.robot)
+    robot = with_stable_timestep(load_robot(args.robot))
     out = None if args.out is None else prepare_output_dir(args.out)
     report = robot_check.check_robot(robot, timing=not args.no_timing)
     print(robot_check.format_report(report))
@@ -284,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _bad_input_types() -> tuple:
     """Exception types that mean bad input (exit 2), from the modules already imported."""
     types = [ConfigError]
-    robot = sys.modules.get("quad_jax.robot")
+    robot = sys.modules.get("quad_jax.robot.loader")
     if robot is not None:
         types.append(robot.RobotSpecError)
     return tuple(types)
@@ -334,7 +335,7 @@ class _StderrLines(logging.Handler):
 
 def _show_robot_messages() -> None:
     """Print what loading a robot derived, chose or changed (INFO) and its warnings."""
-    logger = logging.getLogger("quad_jax.robot")
+    logger = logging.getLogger("quad_jax.robot.loader")
     if not any(isinstance(h, _StderrLines) for h in logger.handlers):
         logger.addHandler(_StderrLines())
         logger.setLevel(logging.INFO)

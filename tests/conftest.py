@@ -11,7 +11,7 @@ JAX settings:
 * ``jax_numpy_rank_promotion`` is left at "allow". kinematics, gaits, swing,
   planner, body and config pass with "raise" (checked by running their tests
   with ``JAX_NUMPY_RANK_PROMOTION=raise``), but other modules still rely on
-  implicit rank promotion (e.g. ``quad_jax.estimators.hybrid`` subtracts a
+  implicit rank promotion (e.g. ``quad_jax.opt.estimators.hybrid`` subtracts a
   ``(3,)`` array from a ``(128, 3)`` one), and this file configures the whole
   suite. Switch it on here once the full suite passes with it.
 """
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from quad_jax.cache import enable_compilation_cache  # noqa: E402
+from quad_jax.core.cache import enable_compilation_cache  # noqa: E402
 
 try:
     enable_compilation_cache()
@@ -64,7 +64,7 @@ def planar_spec(tmp_path):
     removes the key), written to ``tmp_path / "weak.yaml"`` with an absolute MJCF path."""
     import yaml
 
-    from quad_jax.robot import builtin_spec_path
+    from quad_jax.robot.loader import builtin_spec_path
 
     def write(**changes):
         path = builtin_spec_path("planar")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from quad_jax.robot import load_robot
+from quad_jax.robot.loader import load_robot
 
 MENAGERIE = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "menagerie"
 needs_go2 = pytest.mark.skipif(not (MENAGERIE / "go2_scene.xml").is_file(),
@@ -68,7 +68,8 @@ MORE_MENAGERIE = ("a1", "go1_menagerie", "spot", "barkour_vb", "anymal_b")
 
 @pytest.mark.parametrize("name", MORE_MENAGERIE)
 def test_more_menagerie_quadrupeds_load_map_and_stand(name):
-    from quad_jax.robot_check import stand_test
+    from quad_jax.opt.start_gait import with_stable_timestep
+    from quad_jax.robot.standing import stand_test
 
     spec = MENAGERIE / "specs" / f"{name}.yaml"
     if not spec.is_file():
@@ -79,4 +80,4 @@ def test_more_menagerie_quadrupeds_load_map_and_stand(name):
     assert hips[0][0] > 0 > hips[2][0] and hips[0][1] < 0 < hips[1][1]  # FR front right
     assert stand_test(robot)["problem"] is None
     # Spot's starting trot diverges at 0.004 s with one solver iteration; the others' does not
-    assert robot.spec.timestep == (0.003 if name == "spot" else 0.004)
+    assert with_stable_timestep(robot).spec.timestep == (0.003 if name == "spot" else 0.004)

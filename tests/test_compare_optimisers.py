@@ -72,7 +72,7 @@ def test_final_candidates_are_the_best_and_the_final_population(compare_script):
 
 
 def test_selection_reserve_counts_one_rollout_per_candidate_and_model(compare_script):
-    from quad_jax.optimize_config import load_optimize_config
+    from quad_jax.opt.config import load_optimize_config
 
     cfg = load_optimize_config(None, ["population.size=16"])
     assert compare_script.selection_reserve("first_order", cfg, 16, 2) == 34  # best + 16

@@ -1,4 +1,4 @@
-"""The shared controller (quad_jax.control) and the shared log derivation (rollout.derive_log)."""
+"""The shared controller (quad_jax.sim.control) and the shared log derivation (rollout.derive_log)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from jax.test_util import check_grads
 
-from quad_jax import control, native
-from quad_jax.control import JointCommands, Push
-from quad_jax.robot import load_robot
-from quad_jax.rollout import RolloutLog, SimConfig, Simulator, StepRecord, derive_log, rollout_metrics
+from quad_jax.sim import control, native
+from quad_jax.sim.control import JointCommands, Push
+from quad_jax.robot.loader import load_robot
+from quad_jax.sim.rollout import RolloutLog, SimConfig, Simulator, StepRecord, derive_log, rollout_metrics
 
 LIMITS = np.array([10.0, 20.0, 10.0, 20.0])
 
@@ -57,19 +57,6 @@ def test_pd_torques_gradients():
         limits = jnp.full(4, 1e3)  # inside the limits: the PD law is smooth
         check_grads(jax.jit(lambda c, a, b: control.pd_torques(c, a, b, limits)[1]),
                     (cmd, q, qd), order=2, modes=("fwd", "rev"))
-        check_grads(jax.jit(lambda a, b: control.settle_torques(a, b, cmd.q, cmd.kp, cmd.kd,
-                                                                limits)),
-                    (q, qd), order=1, modes=("fwd", "rev"))
-
-
-def test_settle_torques_on_numpy_are_numpys_arithmetic():
-    rng = np.random.default_rng(2)
-    q, qd, q0 = rng.uniform(-1, 1, (3, 1000))
-    kp, kd = rng.uniform(5, 50, 1000), rng.uniform(0.1, 2, 1000)
-    lim = np.full(1000, 10.0)
-    with jax.enable_x64(True):
-        tau = np.asarray(control.settle_torques(q, qd, q0, kp, kd, lim))
-    np.testing.assert_array_equal(tau, np.clip(kp * (q0 - q) - kd * qd, -lim, lim))
 
 
 def test_push_window_is_half_open():

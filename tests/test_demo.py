@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quad_jax import plots
+from quad_jax.jobs import plots
 from quad_jax.cli import main as cli_main
-from quad_jax.demo import run_seed_demo
+from quad_jax.jobs.demo import run_seed_demo
 
 ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

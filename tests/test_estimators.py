@@ -6,8 +6,8 @@ import numpy as np
 import optax
 import pytest
 
-from quad_jax import estimators
-from quad_jax.optimize import population_step
+from quad_jax.opt import estimators
+from quad_jax.opt.optimizer import population_step
 
 A = jnp.array([1.0, 3.0, 0.5])
 B = jnp.array([0.2, -1.0, 0.7])

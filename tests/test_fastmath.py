@@ -1,4 +1,4 @@
-"""quad_jax.fastmath: atan2 (vs jnp.arctan2), sin_pi/cos_pi (vs sin/cos of pi s): values, signed
+"""quad_jax.gait.fastmath: atan2 (vs jnp.arctan2), sin_pi/cos_pi (vs sin/cos of pi s): values, signed
 zeros, derivatives, jit/vmap."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from jax.test_util import check_grads
 
-from quad_jax import fastmath
+from quad_jax.gait import fastmath
 
 # Max error against jnp.arctan2, in ulp of the result. Measured: 3.0 ulp (float32; 3.16
 # vs the exact value, at |y/x| just above tan(pi/8)) and 1 ulp (float64).

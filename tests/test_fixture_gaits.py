@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from quad_jax.native import native_rollout
-from quad_jax.robot import load_robot
-from quad_jax.rollout import SimConfig, Simulator, stand_still_gait
+from quad_jax.sim.native import native_rollout
+from quad_jax.robot.loader import load_robot
+from quad_jax.sim.rollout import SimConfig, Simulator, stand_still_gait
 
 SPECS = Path(__file__).resolve().parent / "fixture_specs"
 MENAGERIE = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "menagerie"

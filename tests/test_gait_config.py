@@ -1,4 +1,4 @@
-"""Tests of quad_jax.gait_config: YAML gait files, validation errors, round trips."""
+"""Tests of quad_jax.gait.config: YAML gait files, validation errors, round trips."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from quad_jax import gait_config as C
-from quad_jax import planner as P
-from quad_jax.gait_config import ConfigError
+from quad_jax.gait import config as C
+from quad_jax.gait import planner as P
+from quad_jax.gait.config import ConfigError
 
 REPO = Path(__file__).resolve().parents[1]
 TUTORIAL_CONFIG = REPO / "configs" / "gait_config.yaml"

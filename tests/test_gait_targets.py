@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from quad_jax import simulate
+from quad_jax.jobs import simulate
 
 
 def test_robot_and_speed_come_from_the_config_unless_given(load_experiment):

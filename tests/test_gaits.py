@@ -1,4 +1,4 @@
-"""Tests of quad_jax.gaits: named gait tables checked against their gait diagrams."""
+"""Tests of quad_jax.gait.gaits: named gait tables checked against their gait diagrams."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from quad_jax import gaits as G
-from quad_jax import planner as P
-from quad_jax.phase import contact_schedule
+from quad_jax.gait import gaits as G
+from quad_jax.gait import planner as P
+from quad_jax.gait.phase import contact_schedule
 
 FR, FL, RR, RL = G.FR, G.FL, G.RR, G.RL
 N_GRID = 400  # samples per period

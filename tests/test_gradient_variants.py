@@ -10,10 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from quad_jax.errors import ConfigError
-from quad_jax.optimize_config import load_optimize_config
-from quad_jax.robot import load_robot
-from quad_jax.rollout import SimConfig, Simulator
+from quad_jax.core.errors import ConfigError
+from quad_jax.opt.config import load_optimize_config
+from quad_jax.robot.loader import load_robot
+from quad_jax.sim.rollout import SimConfig, Simulator
 
 pytestmark = pytest.mark.slow
 SHORT = SimConfig(duration=0.2)
@@ -99,7 +99,7 @@ def test_backward_contact_smoothing_keeps_values_and_changes_only_gradients(plan
 
 
 def test_phase_time_keeps_the_value_and_freezes_the_phase_before_t0():
-    from quad_jax.rollout import phase_time
+    from quad_jax.sim.rollout import phase_time
 
     t, t0, period = jnp.float32(2.3), jnp.float32(2.0), jnp.float32(0.5)
     assert float(phase_time(t, t0, period)) == pytest.approx(2.3, abs=1e-6)

@@ -1,4 +1,4 @@
-"""Tests of quad_jax.kinematics: planar and spatial FK/IK, reachability, safe IK, gradients."""
+"""Tests of quad_jax.gait.kinematics: planar and spatial FK/IK, reachability, safe IK, gradients."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from jax.test_util import check_grads
 
-from quad_jax import kinematics as K
-from quad_jax import planner as P
+from quad_jax.gait import kinematics as K
+from quad_jax.gait import planner as P
 
 PI = math.pi
 GO1_L = 0.213

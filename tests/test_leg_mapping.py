@@ -1,4 +1,4 @@
-"""Leg models derived from the MJCF (quad_jax.leg_mapping), MJX preparation and PD gains.
+"""Leg models derived from the MJCF (quad_jax.robot.leg_mapping), MJX preparation and PD gains.
 
 Variants of the built-in go1 (knee hinged about the opposite axis, thighs tilted in the
 zero pose, a pitch joint off the abduction axis, full collisions and native solver
@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_jax import leg_mapping, native
-from quad_jax.robot import LEG_NAMES, RobotSpecError, load_robot
-from quad_jax.rollout import SimConfig, Simulator
+from quad_jax.robot import leg_mapping
+from quad_jax.sim import native
+from quad_jax.robot.loader import LEG_NAMES, RobotSpecError, load_robot
+from quad_jax.sim.rollout import SimConfig, Simulator
 
-ROBOTS_DIR = Path(__file__).resolve().parents[1] / "quad_jax" / "robots"
+ROBOTS_DIR = Path(__file__).resolve().parents[1] / "quad_jax" / "robot" / "models"
 TILT = 0.3  # rad: thighs of the tilted variant, rotated about +y in the zero pose
 
 
@@ -238,7 +239,7 @@ def test_keep_collisions_names_geoms(tmp_path):
 
 def test_unstable_gains_are_a_warning_with_the_suggestion(tmp_path, caplog):
     spec = {"pd_gains": {"kp": 50.0, "kd": 40.0}, "timestep": 0.002}
-    with caplog.at_level("WARNING", logger="quad_jax.robot"):
+    with caplog.at_level("WARNING", logger="quad_jax.robot.loader"):
         robot = load_robot(_variant(tmp_path, spec_extra=spec))
     warning = next(n for n in robot.notes if n.startswith("pd_gains.kd"))
     assert "diverges above 2" in warning and "suggested: kp" in warning
@@ -251,7 +252,7 @@ def test_torque_limits_the_stance_load_uses_up_are_a_warning(tmp_path):
 
 
 def test_suggested_gains_stand_every_robot_without_warnings(go1):
-    from quad_jax.robot_check import stand_test
+    from quad_jax.robot.standing import stand_test
 
     planar = load_robot("planar")
     for robot in (planar, go1):
@@ -276,7 +277,7 @@ def _mesh_calves(mj):
 
 
 def test_mesh_legs_with_sphere_feet_load_for_mjx(tmp_path):
-    from quad_jax.robot import mjx_model
+    from quad_jax.robot.loader import mjx_model
 
     robot = load_robot(_variant(tmp_path, _mesh_calves))
     m = robot.mj_model

@@ -1,11 +1,11 @@
-"""quad_jax.mjx_grad: MJX's unrolled 3x3 products with dot-product derivatives."""
+"""quad_jax.sim.mjx_grad: MJX's unrolled 3x3 products with dot-product derivatives."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.test_util import check_grads
 
-from quad_jax import mjx_grad
+from quad_jax.sim import mjx_grad
 from mujoco.mjx._src import math as mjx_math
 
 

@@ -1,4 +1,4 @@
-"""Native MuJoCo rollouts (quad_jax.native) and their agreement with the MJX rollout."""
+"""Native MuJoCo rollouts (quad_jax.sim.native) and their agreement with the MJX rollout."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import time
 import numpy as np
 import pytest
 
-from quad_jax import native
-from quad_jax.simulate import simulator_for
-from quad_jax.robot import load_robot
-from quad_jax.rollout import METRIC_NAMES, Push, RolloutLog, SimConfig, Simulator
+from quad_jax.sim import native
+from quad_jax.jobs.simulate import simulator_for
+from quad_jax.robot.loader import load_robot
+from quad_jax.sim.rollout import METRIC_NAMES, Push, RolloutLog, SimConfig, Simulator
 
 SECONDS = 1.0
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_jax.gait_config import ConfigError, load_gait_file
-from quad_jax.optimize import GaitOptimizer, select_population, update_archive
-from quad_jax.optimize_config import load_optimize_config
+from quad_jax.gait.config import ConfigError, load_gait_file
+from quad_jax.opt.optimizer import GaitOptimizer, select_population, update_archive
+from quad_jax.opt.config import load_optimize_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -87,13 +87,13 @@ def test_sharding_over_two_cpu_devices_matches_one_device(tiny_run):
     script = textwrap.dedent(f"""
         import json, sys
         sys.path.insert(0, {str(ROOT)!r})
-        from quad_jax.parallel import force_host_devices
+        from quad_jax.core.parallel import force_host_devices
         force_host_devices(2)
         import jax, numpy as np
-        from quad_jax.cache import enable_compilation_cache
+        from quad_jax.core.cache import enable_compilation_cache
         enable_compilation_cache()
-        from quad_jax.optimize import GaitOptimizer
-        from quad_jax.optimize_config import load_optimize_config
+        from quad_jax.opt.optimizer import GaitOptimizer
+        from quad_jax.opt.config import load_optimize_config
         opt = GaitOptimizer(load_optimize_config(None, {TINY!r}))
         assert len(jax.devices()) == 2 and opt.mesh is not None
         # 1024 rollouts per step: more than 256 per CPU device, left on one device
@@ -222,8 +222,8 @@ def test_bad_optimizer_configs_are_clear_errors(tmp_path, capsys):
 
 
 def test_search_bounds_outside_the_workspace_are_rejected():
-    from quad_jax.planner import GaitParams, LegGeometry
-    from quad_jax.search_space import Bounds, SearchBounds, SearchSpace
+    from quad_jax.gait.planner import GaitParams, LegGeometry
+    from quad_jax.opt.search_space import Bounds, SearchBounds, SearchSpace
 
     base = GaitParams.create(z_base=0.45)
     with pytest.raises(ValueError, match="leave the workspace.*step_length"):
@@ -241,8 +241,8 @@ def test_search_bounds_outside_the_workspace_are_rejected():
 
 
 def test_penetration_is_an_optional_bounded_field():
-    from quad_jax.planner import GaitParams, LegGeometry
-    from quad_jax.search_space import Bounds, SearchBounds, SearchSpace
+    from quad_jax.gait.planner import GaitParams, LegGeometry
+    from quad_jax.opt.search_space import Bounds, SearchBounds, SearchSpace
 
     base = GaitParams.create(z_base=0.45)
     fixed = SearchSpace(base, LegGeometry())
@@ -261,8 +261,8 @@ def test_penetration_is_an_optional_bounded_field():
 
 
 def test_axial_support_is_an_optional_bounded_field():
-    from quad_jax.planner import GaitParams, LegGeometry
-    from quad_jax.search_space import SearchSpace
+    from quad_jax.gait.planner import GaitParams, LegGeometry
+    from quad_jax.opt.search_space import SearchSpace
 
     base = GaitParams.create(z_base=0.45)
     assert "axial_support" not in SearchSpace(base, LegGeometry()).fields
@@ -278,8 +278,8 @@ def test_axial_support_is_an_optional_bounded_field():
 
 
 def test_stance_gains_are_optional_bounded_fields():
-    from quad_jax.planner import GaitParams, LegGeometry
-    from quad_jax.search_space import Bounds, SearchSpace
+    from quad_jax.gait.planner import GaitParams, LegGeometry
+    from quad_jax.opt.search_space import Bounds, SearchSpace
 
     base = GaitParams.create(z_base=0.45)
     assert "stance_stiffness" not in SearchSpace(base, LegGeometry()).fields
@@ -302,8 +302,8 @@ def test_stance_gains_are_optional_bounded_fields():
 
 
 def test_per_leg_swing_search_space_round_trips_and_checks_every_leg():
-    from quad_jax.planner import GaitParams, LegGeometry, per_leg_swing
-    from quad_jax.search_space import Bounds, SearchBounds, SearchSpace
+    from quad_jax.gait.planner import GaitParams, LegGeometry, per_leg_swing
+    from quad_jax.opt.search_space import Bounds, SearchBounds, SearchSpace
 
     base = GaitParams.create(z_base=0.45)
     space = SearchSpace(base, LegGeometry(), optimise=("offsets", "per_leg_swing"))
@@ -409,7 +409,7 @@ def test_the_archive_keeps_the_best_candidates_in_fixed_slots():
 
 
 def test_cost_of_transport_selection_keeps_only_tracking_gaits_without_falls():
-    from quad_jax.job import UNQUALIFIED_OFFSET, rank_for_selection
+    from quad_jax.jobs.optimize import UNQUALIFIED_OFFSET, rank_for_selection
 
     objective = np.array([1.0, 2.0, 3.0, 4.0, np.nan])
     speed = np.array([1.00, 1.02, 0.90, 1.01, 1.0])  # the third misses a 3 % tolerance
@@ -436,7 +436,7 @@ def test_the_default_config_file_holds_the_built_in_defaults():
 
 @pytest.mark.slow
 def test_final_selection_on_training_or_longer_rollouts(tiny_run):
-    from quad_jax.job import select_best, selection_scores
+    from quad_jax.jobs.optimize import select_best, selection_scores
 
     opt, state, history = tiny_run
     candidates = opt.candidates(state)
@@ -462,7 +462,7 @@ def test_final_selection_on_training_or_longer_rollouts(tiny_run):
 
 @pytest.mark.slow
 def test_grid_search_scores_every_point_on_its_own_number_of_models(tiny_run):
-    from quad_jax import baselines
+    from quad_jax.opt import baselines
 
     opt, _, _ = tiny_run  # the config draws 1 model; the grid asks for 2
     result = baselines.grid_search(opt, budget=16, chunk=8, num_models=2, keep=3)
@@ -510,8 +510,8 @@ def test_the_go1_config_differs_from_the_default_only_where_it_says():
 
 
 def test_the_commanded_speed_defaults_to_the_robots_walking_speed():
-    from quad_jax.optimize import with_robot_speed
-    from quad_jax.robot import load_robot
+    from quad_jax.opt.optimizer import with_robot_speed
+    from quad_jax.robot.loader import load_robot
 
     cfg = load_optimize_config(None, [])
     assert cfg.objective.target_speed is None
@@ -522,9 +522,9 @@ def test_the_commanded_speed_defaults_to_the_robots_walking_speed():
 
 
 def test_a_first_iteration_without_a_finite_cost_stops_the_run():
-    from quad_jax import job
-    from quad_jax.errors import RunFailed
-    from quad_jax.optimize_config import load_optimize_config
+    from quad_jax.jobs import optimize as job
+    from quad_jax.core.errors import RunFailed
+    from quad_jax.opt.config import load_optimize_config
 
     cfg = load_optimize_config()
     job._check_first_iteration(cfg, {"best_value": 3.2, "falls": 0.5})
@@ -533,9 +533,9 @@ def test_a_first_iteration_without_a_finite_cost_stops_the_run():
 
 
 def test_a_start_gait_beyond_the_bounds_starts_inside_them():
-    from quad_jax.optimize import START_MARGIN, start_inside_bounds
-    from quad_jax.planner import GaitParams
-    from quad_jax.search_space import Bounds, SearchBounds
+    from quad_jax.opt.optimizer import START_MARGIN, start_inside_bounds
+    from quad_jax.gait.planner import GaitParams
+    from quad_jax.opt.search_space import Bounds, SearchBounds
 
     start = GaitParams.create(step_length=0.16, step_height=0.06, z_base=0.2)
     bounds = SearchBounds(step_length=Bounds(0.0, 0.1), z_base=Bounds(0.17, 0.21))
@@ -550,8 +550,8 @@ def test_a_start_gait_beyond_the_bounds_starts_inside_them():
 
 
 def test_a_step_in_theta_moves_a_phase_offset_as_far_as_the_steepest_bounded_field():
-    from quad_jax.planner import GaitParams, LegGeometry
-    from quad_jax.search_space import OFFSET_SCALE, SearchSpace
+    from quad_jax.gait.planner import GaitParams, LegGeometry
+    from quad_jax.opt.search_space import OFFSET_SCALE, SearchSpace
 
     base = GaitParams.create(z_base=0.45, offsets=(0.0, 0.5, 0.5, 0.0))
     space = SearchSpace(base, LegGeometry(), optimise=("duty", "offsets"))

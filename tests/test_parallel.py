@@ -4,8 +4,8 @@ from types import SimpleNamespace
 
 import jax
 
-from quad_jax import parallel
-from quad_jax.parallel import CPU_MAX_ROWS_PER_DEVICE
+from quad_jax.core import parallel
+from quad_jax.core.parallel import CPU_MAX_ROWS_PER_DEVICE
 
 
 def test_sharding_is_safe_up_to_the_cpu_rows_per_device():
@@ -26,8 +26,8 @@ def test_larger_robots_get_the_smaller_limit():
     assert parallel.sharding_is_safe(2 * large, cpus, nv=18)
     assert not parallel.sharding_is_safe(2 * large + 1, cpus, nv=18)  # go1, Go2
     # the default go1 / Go2 training (16 candidates, one window) still shards
-    from quad_jax.optimize_config import load_optimize_config
-    from quad_jax.optimize import GaitOptimizer
+    from quad_jax.opt.config import load_optimize_config
+    from quad_jax.opt.optimizer import GaitOptimizer
 
     opt = GaitOptimizer(load_optimize_config(None, ["robot=go1"]))
     assert parallel.sharding_is_safe(opt.rollouts_per_iteration, cpus, nv=18)

@@ -1,4 +1,4 @@
-"""Tests of quad_jax.planner and quad_jax.swing: foot curves, batching, jit, gradients."""
+"""Tests of quad_jax.gait.planner and quad_jax.gait.swing: foot curves, batching, jit, gradients."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from jax.test_util import check_grads
 
-from quad_jax import gaits as G
-from quad_jax import kinematics as K
-from quad_jax import planner as P
-from quad_jax import swing as S
+from quad_jax.gait import gaits as G
+from quad_jax.gait import kinematics as K
+from quad_jax.gait import planner as P
+from quad_jax.gait import swing as S
 
 DUTIES = [0.3, 0.5, 0.75]
 SWINGS = ["sine", "bezier"]
@@ -372,7 +372,7 @@ _PER_LEG_GEOMETRY = P.LegGeometry(0.21, 0.21, 0.08, (1, 1, 1, 1), (-1, -1, -1, -
 
 
 def _controller(geometry: P.LegGeometry):
-    from quad_jax import control
+    from quad_jax.sim import control
 
     joints = G.NUM_LEGS * geometry.joints_per_leg
     return control.Controller(geometry, "bezier", ramp_time=0.2, q_start=np.zeros(joints),
@@ -380,7 +380,7 @@ def _controller(geometry: P.LegGeometry):
 
 
 def _commands(params, geometry, times):
-    from quad_jax import control
+    from quad_jax.sim import control
 
     ctrl = _controller(geometry)
     return jax.jit(jax.vmap(lambda p, t: control.joint_commands(ctrl, p, t), (None, 0)))(

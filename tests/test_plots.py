@@ -1,4 +1,4 @@
-"""Plots (quad_jax.plots) and the video text overlay (quad_jax.render), on synthetic data.
+"""Plots (quad_jax.jobs.plots) and the video text overlay (quad_jax.sim.render), on synthetic data.
 
 Every changed plot function writes a PNG from small arrays shaped like the real
 inputs (``RolloutLog._asdict()``, ``history.json`` rows, planner foot targets); the
@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quad_jax import plots, render
+from quad_jax.jobs import plots
+from quad_jax.sim import render
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 LEG_OFFSETS_TROT = (0.0, 0.5, 0.5, 0.0)  # FR, FL, RR, RL
@@ -218,7 +219,7 @@ def test_time_speed_overlay_text():
 def test_rendered_frames_carry_the_overlay():
     if not render.rendering_available():
         pytest.skip("no OpenGL backend for offscreen rendering")
-    from quad_jax.robot import load_robot
+    from quad_jax.robot.loader import load_robot
 
     robot = load_robot("planar")
     qpos = np.tile(np.asarray(robot.nominal_qpos), (2, 1))

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from quad_jax.optimize_config import OptimizeConfig
+from quad_jax.opt.config import OptimizeConfig
 
 
 def _write_run(folder, seeds, ratios, grid_cot=0.4, overrides=None, drop=None, falls=()):

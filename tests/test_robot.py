@@ -1,4 +1,4 @@
-"""Tests for quad_jax.robot: built-in robots, spec validation, fixture models (native MuJoCo)."""
+"""Tests for quad_jax.robot.loader: built-in robots, spec validation, fixture models (native MuJoCo)."""
 
 from __future__ import annotations
 
@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_jax.robot import LEG_NAMES, Robot, RobotSpecError, load_robot
+from quad_jax.robot.loader import LEG_NAMES, Robot, RobotSpecError, load_robot
 
 HERE = Path(__file__).resolve().parent
 SPECS = HERE / "fixture_specs"
 MENAGERIE = HERE.parents[1] / "shared" / "fixtures" / "menagerie"
-ROBOTS_DIR = HERE.parent / "quad_jax" / "robots"
+ROBOTS_DIR = HERE.parent / "quad_jax" / "robot" / "models"
 
 FIXTURES = {
     "go2": ("go2_scene.xml", "home"),
@@ -169,7 +169,7 @@ def test_go1_fk_matches_mujoco(go1: Robot):
     lo = np.array([r[0] for r in s.joint_ranges])
     hi = np.array([r[1] for r in s.joint_ranges])
     try:
-        from quad_jax.kinematics import spatial_forward_kinematics
+        from quad_jax.gait.kinematics import spatial_forward_kinematics
     except Exception:  # module absent or incompatible
         spatial_forward_kinematics = None
     for _ in range(20):

@@ -1,4 +1,4 @@
-"""``quad-jax robot check`` (quad_jax.robot_check): report, picture, CLI and errors."""
+"""``quad-jax robot check`` (quad_jax.jobs.robot_check): report, picture, CLI and errors."""
 
 from __future__ import annotations
 
@@ -6,9 +6,11 @@ import json
 
 import pytest
 
-from quad_jax import robot_check
+from quad_jax.jobs import robot_check
+from quad_jax.opt import start_gait
+from quad_jax.robot import loader, standing
 from quad_jax.cli import main
-from quad_jax.robot import load_robot
+from quad_jax.robot.loader import load_robot
 
 from conftest import DIVERGING_PLANAR
 
@@ -59,12 +61,12 @@ def test_cli_bad_spec_is_one_line_exit_2(tmp_path, capsys):
 def test_standing_problem_names_height_or_tilt():
     robot = load_robot("go1")
     nominal = robot.spec.nominal_base_height
-    assert robot_check.standing_problem(robot, 0.95 * nominal, 0.999, 2.0) is None
-    low = robot_check.standing_problem(robot, 0.5 * nominal, 0.999, 2.0)
+    assert standing.standing_problem(robot, 0.95 * nominal, 0.999, 2.0) is None
+    low = standing.standing_problem(robot, 0.5 * nominal, 0.999, 2.0)
     assert "does not stand" in low and "50% of its nominal" in low and "pd_gains" in low
-    flipped = robot_check.standing_problem(robot, nominal, -0.6, 2.0)
+    flipped = standing.standing_problem(robot, nominal, -0.6, 2.0)
     assert "tilt cos = -0.60" in flipped
-    assert "not finite" in robot_check.standing_problem(robot, float("nan"), 1.0, 2.0)
+    assert "not finite" in standing.standing_problem(robot, float("nan"), 1.0, 2.0)
 
 
 def test_cli_robot_that_cannot_stand_prints_the_report_and_exits_2(capsys, planar_spec):
@@ -76,15 +78,15 @@ def test_cli_robot_that_cannot_stand_prints_the_report_and_exits_2(capsys, plana
 
 
 def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch, planar_spec):
-    real = robot_check.stand_test
+    real = standing.stand_test
 
-    def stands_from_ten(robot, seconds=robot_check.STAND_SECONDS):
+    def stands_from_ten(robot, seconds=standing.STAND_SECONDS):
         result = real(robot, seconds)
         if robot.mj_model.opt.ls_iterations < 10:
             result["problem"] = "does not stand"
         return result
 
-    monkeypatch.setattr(robot_check, "stand_test", stands_from_ten)
+    monkeypatch.setattr(loader, "stand_test", stands_from_ten)
     spec = planar_spec(timestep=0.002)  # a change the preparation makes
     robot = load_robot(spec)
     assert (robot.mj_model.opt.iterations, robot.mj_model.opt.ls_iterations) == (1, 10)
@@ -92,7 +94,7 @@ def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch, p
                               "solver ls_iterations 5 -> 10 (with 5 the robot does not stand "
                               "still)")
 
-    monkeypatch.setattr(robot_check, "stand_test", lambda robot, seconds=2.0: {"problem": "no"})
+    monkeypatch.setattr(loader, "stand_test", lambda robot, seconds=2.0: {"problem": "no"})
     never = load_robot(spec)
     assert never.mj_model.opt.ls_iterations == 5 and len(never.prepared) == 1
     assert load_robot("planar").prepared == ()  # MJX-ready as written: not stand-tested here
@@ -100,7 +102,7 @@ def test_a_robot_that_needs_a_longer_line_search_to_stand_gets_it(monkeypatch, p
 
 def _planar_at_2ms(tmp_path, planar_spec):
     """A planar spec whose MJCF asks for 2 ms steps (a change the preparation makes)."""
-    from quad_jax.robot import builtin_spec_path
+    from quad_jax.robot.loader import builtin_spec_path
 
     xml = builtin_spec_path("planar").parent / "planar.xml"
     copy = tmp_path / "planar_2ms.xml"
@@ -109,39 +111,41 @@ def _planar_at_2ms(tmp_path, planar_spec):
 
 
 def test_a_robot_whose_trot_diverges_gets_a_shorter_timestep(monkeypatch, tmp_path, planar_spec):
-    real = robot_check.trot_test
+    real = start_gait.trot_test
 
-    def diverges_above_3ms(robot, seconds=robot_check.TROT_SECONDS):
+    def diverges_above_3ms(robot, seconds=start_gait.TROT_SECONDS):
         result = real(robot, 0.1)
         result["diverged"] = robot.mj_model.opt.timestep > 0.003
         return result
 
-    monkeypatch.setattr(robot_check, "trot_test", diverges_above_3ms)
+    monkeypatch.setattr(start_gait, "trot_test", diverges_above_3ms)
     spec = _planar_at_2ms(tmp_path, planar_spec)
-    robot = load_robot(spec)
+    robot = start_gait.with_stable_timestep(load_robot(spec))
     assert robot.mj_model.opt.timestep == robot.spec.timestep == 0.003
     assert robot.prepared[-1] == ("timestep 0.002 -> 0.003 s (at 0.004 s the starting trot "
                                   "diverges with one solver iteration)")
     assert sum(c.startswith("timestep ") for c in robot.prepared) == 1
+    assert start_gait.with_stable_timestep(robot) is robot  # checked once
+    assert load_robot(spec).spec.timestep == 0.004  # loading alone simulates no gait
 
-    monkeypatch.setattr(robot_check, "trot_test", lambda robot, seconds=2.0: {"diverged": True})
-    never = load_robot(spec)
+    monkeypatch.setattr(start_gait, "trot_test", lambda robot, seconds=2.0: {"diverged": True})
+    never = start_gait.with_stable_timestep(load_robot(spec))
     assert never.spec.timestep == 0.004 and "diverges at every timestep" in never.notes[-1]
-    given = load_robot(planar_spec(mjcf=str(tmp_path / "planar_2ms.xml"),
-                                    timestep=0.004))
+    given = start_gait.with_stable_timestep(load_robot(planar_spec(mjcf=str(tmp_path / "planar_2ms.xml"),
+                                    timestep=0.004)))
     assert given.spec.timestep == 0.004 and not given.notes  # a timestep the spec gives stays
 
 
 def test_trot_test_tells_a_diverging_physics_from_a_stable_one(planar_spec):
-    stable = robot_check.trot_test(load_robot("go1"), seconds=0.5)
+    stable = start_gait.trot_test(load_robot("go1"), seconds=0.5)
     assert not stable["diverged"] and stable["timestep_s"] == 0.004
     stiff = load_robot(planar_spec(**DIVERGING_PLANAR))
-    assert robot_check.trot_test(stiff, seconds=0.5)["diverged"]
+    assert start_gait.trot_test(stiff, seconds=0.5)["diverged"]
     assert "DIVERGES" in robot_check._trot_line({**stable, "diverged": True})
 
 
 def test_a_model_without_any_torque_limit_asks_for_torque_limits(tmp_path, capsys, planar_spec):
-    from quad_jax.robot import builtin_spec_path
+    from quad_jax.robot.loader import builtin_spec_path
 
     xml = builtin_spec_path("planar").parent / "planar.xml"
     copy = tmp_path / "unlimited.xml"

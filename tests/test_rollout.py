@@ -8,11 +8,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from quad_jax.randomize import DomainRanges, randomize_models
-from quad_jax.robot import load_robot
-from quad_jax.search_space import SearchSpace
-from quad_jax.energy import energy_breakdown, energy_by_phase
-from quad_jax.rollout import METRIC_NAMES, SimConfig, Simulator, stand_still_gait, step_in_place_gait
+from quad_jax.sim.randomize import DomainRanges, randomize_models
+from quad_jax.robot.loader import load_robot
+from quad_jax.opt.search_space import SearchSpace
+from quad_jax.sim.energy import energy_breakdown, energy_by_phase
+from quad_jax.sim.rollout import METRIC_NAMES, SimConfig, Simulator, stand_still_gait, step_in_place_gait
 
 pytestmark = pytest.mark.slow
 BATCH = 4
@@ -205,7 +205,7 @@ def test_dot_product_jvp_keeps_values_and_gradients():
 def test_initial_data_has_the_dtypes_mjx_step_gives(name):
     """Without x64 a rollout starts its scan from the settled data as is (tracing
     ``mjx.step`` once more only to read its dtypes costs a second of every compile)."""
-    from quad_jax.rollout import mjx
+    from quad_jax.sim.rollout import mjx
 
     sim = Simulator(load_robot(name), SimConfig(duration=0.1))
     stepped = jax.eval_shape(lambda d: mjx.step(sim.model, d), sim.init_data)
@@ -218,7 +218,7 @@ def test_initial_data_has_the_dtypes_mjx_step_gives(name):
 
 
 def test_zero_tied_to_inputs_is_exactly_zero_and_follows_batching():
-    from quad_jax.rollout import _zero_tied_to
+    from quad_jax.sim.rollout import _zero_tied_to
 
     tree = {"a": jnp.array([jnp.nan, 1.0]), "b": jnp.array(jnp.inf), "i": jnp.arange(3),
             "empty": jnp.zeros((0,))}
@@ -244,7 +244,7 @@ def test_bad_sim_config_is_a_clear_error():
 
 @pytest.mark.parametrize("name", ["planar", "go1"])
 def test_stance_gains_scale_the_pd_of_stance_legs_only(name):
-    from quad_jax.phase import in_stance, leg_phases
+    from quad_jax.gait.phase import in_stance, leg_phases
 
     sim = Simulator(load_robot(name), SimConfig(duration=0.1))
     params = sim.default_gait(step_time=0.5)
@@ -273,7 +273,7 @@ def test_stance_gains_scale_the_pd_of_stance_legs_only(name):
 @pytest.mark.parametrize("axial", [0.0, 1.0, 0.4])
 @pytest.mark.parametrize("name", ["planar", "go1"])
 def test_weight_feedforward_is_jacobian_transpose_of_the_weight(name, axial):
-    from quad_jax import gaits, kinematics
+    from quad_jax.gait import gaits, kinematics
 
     sim = Simulator(load_robot(name), SimConfig(duration=0.1))
     g = sim.geometry

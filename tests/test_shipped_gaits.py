@@ -1,4 +1,4 @@
-"""The built-in robots' shipped gaits (quad_jax.shipped_gaits) and their use by simulate/replay."""
+"""The built-in robots' shipped gaits (quad_jax.robot.shipped_gaits) and their use by simulate/replay."""
 
 from __future__ import annotations
 
@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_jax import cli, gait_config, shipped_gaits, simulate
-from quad_jax.robot import BUILTIN_ROBOTS, builtin_spec_path, load_robot
+from quad_jax import cli
+from quad_jax.gait import config as gait_config
+from quad_jax.robot import shipped_gaits
+from quad_jax.jobs import simulate
+from quad_jax.robot.loader import BUILTIN_ROBOTS, builtin_spec_path, load_robot
 
 COMMANDED = {"planar": 1.0, "go1": 0.8}  # m/s, docs/results.md "Shipped gaits"
-ROBOTS_DIR = Path(__file__).resolve().parents[1] / "quad_jax" / "robots"
+ROBOTS_DIR = Path(__file__).resolve().parents[1] / "quad_jax" / "robot" / "models"
 
 
 def test_every_builtin_robot_ships_a_gait():
@@ -21,7 +24,7 @@ def test_every_builtin_robot_ships_a_gait():
         path = shipped_gaits.shipped_gait_path(name)
         assert path == builtin_spec_path(name).with_name(f"{name}_gait.yaml"), name
         assert path.is_file()
-        assert shipped_gaits.display_path(path) == f"quad_jax/robots/{name}_gait.yaml"
+        assert shipped_gaits.display_path(path) == f"quad_jax/robot/models/{name}_gait.yaml"
     assert shipped_gaits.shipped_gait_path("no_such_robot") is None
     assert shipped_gaits.shipped_gait_path("go1.yaml") is None
 
@@ -43,8 +46,8 @@ def test_shipped_gait_loads_and_is_reachable(name):
 def test_pyproject_ships_the_gaits_as_package_data():
     tomllib = pytest.importorskip("tomllib")  # Python 3.11+
 
-    pyproject = tomllib.loads((ROBOTS_DIR.parents[1] / "pyproject.toml").read_text())
-    patterns = pyproject["tool"]["setuptools"]["package-data"]["quad_jax.robots"]
+    pyproject = tomllib.loads((ROBOTS_DIR.parents[2] / "pyproject.toml").read_text())
+    patterns = pyproject["tool"]["setuptools"]["package-data"]["quad_jax.robot.models"]
     for name in BUILTIN_ROBOTS:
         assert any(Path(f"{name}_gait.yaml").match(p) for p in patterns), name
 
@@ -53,7 +56,7 @@ def test_pyproject_ships_the_gaits_as_package_data():
 def test_prepare_without_gait_uses_the_shipped_gait(name):
     setup = simulate.prepare(name, None, seconds=0.2)
     path = shipped_gaits.shipped_gait_path(name)
-    assert setup.gait_source == f"shipped gait of {name} (quad_jax/robots/{name}_gait.yaml)"
+    assert setup.gait_source == f"shipped gait of {name} (quad_jax/robot/models/{name}_gait.yaml)"
     assert setup.commanded_speed == COMMANDED[name]
     assert setup.swing_type == "bezier"
     expected = gait_config.gait_params(gait_config.load_gait_file(path).gait)
@@ -125,7 +128,7 @@ def test_shipped_gaits_experiment_short(tmp_path, load_experiment):
     record = json.loads((tmp_path / "shipped_gaits.json").read_text())
     (r,) = record["robots"]
     assert r["robot"] == "planar" and r["commanded_speed"] == 1.0 and r["num_rollouts"] == 2
-    assert r["gait_file"] == "quad_jax/robots/planar_gait.yaml" and r["warmup"] == 0.0
+    assert r["gait_file"] == "quad_jax/robot/models/planar_gait.yaml" and r["warmup"] == 0.0
     assert len(r["speeds"]) == len(r["fell"]) == len(r["pushes"]["force"]) == 2
     assert r["speed_median"] == pytest.approx(float(np.median(r["speeds"])))
     assert r["falls"] == sum(r["fell"]) == r["verification"]["falls"]

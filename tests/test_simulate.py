@@ -1,4 +1,4 @@
-"""`simulate` / `replay` (quad_jax.simulate), their CLI wiring, rollout plots and video."""
+"""`simulate` / `replay` (quad_jax.jobs.simulate), their CLI wiring, rollout plots and video."""
 
 from __future__ import annotations
 
@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_jax import cli, gait_config, plots, render
-from quad_jax.rollout import METRIC_NAMES, RolloutLog
+from quad_jax import cli
+from quad_jax.gait import config as gait_config
+from quad_jax.jobs import plots
+from quad_jax.sim import render
+from quad_jax.sim.rollout import METRIC_NAMES, RolloutLog
 
 SECONDS = 1.0
 STEPS = 250  # 1 s at 250 Hz
@@ -30,7 +33,7 @@ def gl_ok():
 
 @pytest.fixture(scope="module")
 def planar_run(tmp_path_factory):
-    from quad_jax.simulate import simulate
+    from quad_jax.jobs.simulate import simulate
 
     out = tmp_path_factory.mktemp("simulate_planar")
     # few, small frames: software GL (Mesa llvmpipe) takes ~0.1-0.5 s a frame
@@ -50,7 +53,7 @@ def test_simulate_writes_metrics_log_and_plots(planar_run):
     assert metrics == result["metrics"]
     assert metrics["robot"] == "planar" and metrics["seconds"] == SECONDS
     # without --gait a built-in robot runs its shipped gait (tests/test_shipped_gaits.py)
-    assert metrics["gait_source"] == "shipped gait of planar (quad_jax/robots/planar_gait.yaml)"
+    assert metrics["gait_source"] == "shipped gait of planar (quad_jax/robot/models/planar_gait.yaml)"
     assert metrics["commanded_speed"] == 1.0
     assert metrics["fell"] == 0.0 and metrics["mean_forward_velocity"] > 0.05
     assert set(metrics["gait"]) >= {"step_time", "step_length", "step_height", "z_base", "swing"}
@@ -119,7 +122,7 @@ def test_cli_simulate_and_best_gait_round_trip(planar_run, tmp_path, capsys, mon
 
     # A best-gait style file (write_gait_file) of the gait run without --gait (planar's
     # shipped gait) reproduces the run.
-    from quad_jax.simulate import prepare
+    from quad_jax.jobs.simulate import prepare
 
     params = prepare("planar", None, SECONDS).params
     gait_path = gait_config.write_gait_file(tmp_path / "best_gait.yaml", params, swing="bezier")
@@ -170,7 +173,7 @@ def test_cli_bad_robot_exits_2(tmp_path, capsys):
 
 
 def test_leg_section_must_match_the_robot(tmp_path, capsys):
-    from quad_jax.simulate import prepare
+    from quad_jax.jobs.simulate import prepare
 
     gait = _write_yaml(tmp_path / "leg.yaml", {"leg": {"l1": 0.3, "l2": 0.25},
                                                "gait": {"z_base": 0.45}})
@@ -198,7 +201,7 @@ def test_bad_seconds_exits_2(tmp_path, capsys):
 
 
 def test_replay_headless(monkeypatch, capsys):
-    from quad_jax.simulate import replay
+    from quad_jax.jobs.simulate import replay
 
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
@@ -256,7 +259,7 @@ def test_render_gif_and_frame_sampling(tmp_path, gl_ok):
     if not gl_ok:
         pytest.skip("no OpenGL backend for offscreen rendering")
     import imageio.v2 as imageio
-    from quad_jax.robot import load_robot
+    from quad_jax.robot.loader import load_robot
 
     robot = load_robot("planar")
     qpos = np.tile(np.asarray(robot.nominal_qpos), (50, 1))

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from quad_jax import stop
+from quad_jax.core import stop
 from quad_jax.cli import build_parser, main
-from quad_jax.errors import RunInterrupted
-from quad_jax.job import SELECTION_SHARE, plan_selection
-from quad_jax.optimize_config import QUICK_OVERRIDES, load_optimize_config
+from quad_jax.core.errors import RunInterrupted
+from quad_jax.jobs.optimize import SELECTION_SHARE, plan_selection
+from quad_jax.opt.config import QUICK_OVERRIDES, load_optimize_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

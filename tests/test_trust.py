@@ -19,11 +19,11 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quad_jax import checkpoint, files, yaml_io
+from quad_jax.core import checkpoint, files, yaml_io
 from quad_jax.cli import main
-from quad_jax.optimize_config import OptimizeConfig, load_optimize_config
+from quad_jax.opt.config import OptimizeConfig, load_optimize_config
 
-ROBOTS = Path(__file__).resolve().parents[1] / "quad_jax" / "robots"
+ROBOTS = Path(__file__).resolve().parents[1] / "quad_jax" / "robot" / "models"
 
 
 def run_cli(capsys, *argv) -> tuple[int, str]:
@@ -335,18 +335,18 @@ def test_json_outputs_are_strict():
 
 
 def test_an_os_error_in_a_command_is_one_line(capsys, monkeypatch, tmp_path):
-    import quad_jax.demo
+    import quad_jax.jobs.demo
 
     def disk_full(*args, **kwargs):
         raise OSError(28, "No space left on device", str(tmp_path / "x.png"))
 
-    monkeypatch.setattr(quad_jax.demo, "run_seed_demo", disk_full)
+    monkeypatch.setattr(quad_jax.jobs.demo, "run_seed_demo", disk_full)
     code, err = run_cli(capsys, "demo", "--out", str(tmp_path))
     assert_clean_error(code, err, "No space left on device", "x.png")
 
 
 def test_a_written_config_reads_back_as_the_same_config(tmp_path):
-    from quad_jax.optimize_config import dump_config
+    from quad_jax.opt.config import dump_config
 
     for source in (None, Path(__file__).resolve().parents[1] / "configs" / "optimize_trot_go1.yaml"):
         cfg = load_optimize_config(source, ["devices=2"])

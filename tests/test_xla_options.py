@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from quad_jax import xla_options
-from quad_jax.xla_options import ENV_VAR, LEGACY_CPU_EMITTERS, NO_YNN_FUSIONS, YNN_ENV_VAR
+from quad_jax.core import xla_options
+from quad_jax.core.xla_options import ENV_VAR, LEGACY_CPU_EMITTERS, NO_YNN_FUSIONS, YNN_ENV_VAR
 
 
 def test_choice_per_function_kind(monkeypatch):

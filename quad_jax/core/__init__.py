@@ -1,0 +1,1 @@
+"""Shared services at the bottom floor: errors, YAML, files, checkpoints, console, cache, XLA options."""

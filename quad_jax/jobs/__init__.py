@@ -1,0 +1,1 @@
+"""The jobs on the top floor: optimize, simulate, robot check, the seed demo, plots."""

@@ -1,0 +1,1 @@
+"""Optimisation: search space, objectives, gradient estimators, the optimiser, baselines."""

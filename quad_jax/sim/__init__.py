@@ -1,0 +1,1 @@
+"""Simulation: the controller, MJX and native rollouts, randomisation, energy, rendering."""
