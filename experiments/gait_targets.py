@@ -54,7 +54,7 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None,
 
     from quad_jax.opt import baselines
     from quad_jax.core import xla_options
-    from quad_jax.gait.config import LegConfig, write_gait_file
+    from quad_jax.gait.config import leg_config, write_gait_file
     from quad_jax.opt.optimizer import GaitOptimizer
     from quad_jax.jobs.optimize import select_best, selection_scores, verify_gaits
     from quad_jax.opt.search_space import SCALAR_FIELDS
@@ -110,7 +110,7 @@ def optimise_and_verify(cfg, grid: bool, grid_models: int | None = None,
         for name, params in gaits.items():
             path = write_gait_file(Path(gait_dir) / files[name], params,
                                    swing=opt.sim.config.swing_type,
-                                   leg=LegConfig(l1=spec.l1, l2=spec.l2))
+                                   leg=leg_config(spec.l1, spec.l2))
             out[name]["gait_file"] = str(path)
     return out
 

@@ -34,6 +34,7 @@ def test_reference_gradient_recovers_a_smooth_gradient(quality_script):
 
 
 @pytest.mark.slow
+@pytest.mark.heavy
 def test_gradient_quality_quick(quality_script, tmp_path):
     out = tmp_path / "gq"
     assert quality_script.main(["--quick", "--out", str(out)]) == 0

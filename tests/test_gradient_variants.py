@@ -1,6 +1,7 @@
 """Gradient variants of the MJX rollout: cycle windows and backward-only contact smoothing.
 
-Horizons are 0.2 s (50 control steps); each test compiles one or two gradients.
+Horizons are 0.2 s (50 control steps); each test compiles one or two gradients, and the
+plain rollout's gradient they compare with is compiled once for the module.
 """
 
 import dataclasses
@@ -36,12 +37,19 @@ def _distance_fn(sim: Simulator, windowed: bool):
     return distance
 
 
-def test_one_window_over_the_whole_rollout_is_full_backpropagation(planar):
-    full = Simulator(planar, SHORT)
+@pytest.fixture(scope="module")
+def full_gradient(planar):
+    """The plain rollout's distance and its gradient in the step length at 0.12 m."""
+    value, grad = jax.jit(jax.value_and_grad(_distance_fn(Simulator(planar, SHORT), False)))(
+        jnp.float32(0.12))
+    return float(value), float(grad)
+
+
+def test_one_window_over_the_whole_rollout_is_full_backpropagation(planar, full_gradient):
     whole = Simulator(planar, dataclasses.replace(SHORT, window_steps=50, window_count=1))
     assert whole.gradient_rollout_cost == 2.0
     x0 = jnp.float32(0.12)
-    v_full, g_full = jax.jit(jax.value_and_grad(_distance_fn(full, False)))(x0)
+    v_full, g_full = full_gradient
     windowed = _distance_fn(whole, True)
     v_win, g_win = jax.jit(jax.value_and_grad(windowed))(x0)
     np.testing.assert_allclose(float(v_win), float(v_full), rtol=1e-5)
@@ -52,7 +60,7 @@ def test_one_window_over_the_whole_rollout_is_full_backpropagation(planar):
         np.testing.assert_allclose(float(g_win), float(fd), rtol=0.05, atol=1e-5)
 
 
-def test_windows_keep_values_and_carry_their_displacement(planar):
+def test_windows_keep_values_and_carry_their_displacement(planar, full_gradient):
     """Two windows of 25 steps: the metrics are the plain rollout's, and the gradient of the
     distance is not lost where the second window starts from a saved state."""
     config = dataclasses.replace(SHORT, window_steps=25, window_count=2)
@@ -67,7 +75,7 @@ def test_windows_keep_values_and_carry_their_displacement(planar):
                                    atol=1e-7, err_msg=name)
     x0 = jnp.float32(0.12)
     g_win = jax.jit(jax.grad(_distance_fn(sim, True)))(x0)
-    g_full = jax.jit(jax.grad(_distance_fn(Simulator(planar, SHORT), False)))(x0)
+    g_full = full_gradient[1]
     # Truncation changes the gradient, not the sign of a longer stride's effect.
     assert np.isfinite(float(g_win)) and float(g_win) * float(g_full) > 0
 
@@ -84,13 +92,14 @@ def test_window_settings_are_checked(planar):
         load_optimize_config(None, ["sim.window_steps=25", "sim.truncation_window=25"])
 
 
-def test_backward_contact_smoothing_keeps_values_and_changes_only_gradients(planar):
+def test_backward_contact_smoothing_keeps_values_and_changes_only_gradients(planar,
+                                                                           full_gradient):
     own = float(planar.mj_model.geom_solref[0, 0])
     same = Simulator(planar, dataclasses.replace(SHORT, backward_contact_timeconst=own))
     soft = Simulator(planar, dataclasses.replace(SHORT, backward_contact_timeconst=0.1,
                                                  backward_contact_margin=0.01))
     x0 = jnp.float32(0.12)
-    v, g = jax.jit(jax.value_and_grad(_distance_fn(Simulator(planar, SHORT), False)))(x0)
+    v, g = full_gradient
     v_same, g_same = jax.jit(jax.value_and_grad(_distance_fn(same, False)))(x0)
     v_soft, g_soft = jax.jit(jax.value_and_grad(_distance_fn(soft, False)))(x0)
     np.testing.assert_allclose([float(v_same), float(v_soft)], float(v), rtol=1e-6)

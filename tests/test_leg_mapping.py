@@ -94,10 +94,11 @@ def mapped_go1(tmp_path_factory):
 
 def test_derived_geometry_equals_the_builtin_specs():
     planar, go1 = load_robot("planar"), load_robot("go1")
-    assert (planar.spec.l1, planar.spec.l2, planar.spec.abduction_offset) == pytest.approx(
-        (0.25, 0.25, None))
-    assert (go1.spec.l1, go1.spec.l2, go1.spec.abduction_offset) == pytest.approx(
-        (0.213, 0.213, 0.08))
+    assert (planar.spec.l1, planar.spec.l2, planar.spec.abduction_offset) == (
+        (0.25,) * 4, (0.25,) * 4, None)
+    for values, expected in zip((go1.spec.l1, go1.spec.l2, go1.spec.abduction_offset),
+                                (0.213, 0.213, 0.08)):
+        assert len(set(values)) == 1 and values[0] == pytest.approx(expected)  # one geometry
     assert go1.spec.hip_positions[0] == pytest.approx((0.1881, -0.04675, 0.0))
     assert planar.spec.hip_positions[1] == pytest.approx((0.3, 0.15, 0.0))
     for robot in (planar, go1):
@@ -108,7 +109,7 @@ def test_derived_geometry_equals_the_builtin_specs():
 def test_a_spec_of_legs_and_feet_only_loads_like_the_full_spec(tmp_path, go1):
     robot = load_robot(_variant(tmp_path))
     s, ref = robot.spec, go1.spec
-    assert (s.l1, s.l2, s.abduction_offset) == pytest.approx((ref.l1, ref.l2, ref.abduction_offset))
+    assert (s.l1, s.l2, s.abduction_offset) == (ref.l1, ref.l2, ref.abduction_offset)
     np.testing.assert_allclose(s.hip_positions, ref.hip_positions, atol=1e-9)
     assert s.nominal_joint_angles == pytest.approx(ref.nominal_joint_angles)  # key 'home'
     assert s.base_body == "trunk" and s.base_joints == "free" and s.name == "variant"
@@ -121,7 +122,7 @@ def test_opposite_knee_axes_and_tilted_zero_poses_are_mapped(mapped_go1, go1):
     s = mapped_go1.spec
     assert s.joint_sign[:3] == (-1, 1, -1)
     assert s.joint_offset[:3] == pytest.approx((0.0, -TILT, 0.0), abs=1e-6)  # XML digits
-    assert (s.l1, s.l2, s.abduction_offset) == pytest.approx((0.213, 0.213, 0.08))
+    assert s.l1 + s.l2 + s.abduction_offset == pytest.approx((0.213,) * 8 + (0.08,) * 4)
     assert s.knee_sign == go1.spec.knee_sign
     assert s.nominal_z_base == pytest.approx(go1.spec.nominal_z_base, abs=1e-4)  # go1: 5 digits
     assert mapped_go1.fk_error < 1e-6
@@ -142,8 +143,8 @@ def test_a_mapped_robot_walks_exactly_like_the_original(mapped_go1, go1):
 
 def test_a_wrong_link_length_is_an_error(tmp_path):
     path = _variant(tmp_path, spec_extra={"leg_geometry": {"l2": 0.25}})
-    with pytest.raises(RobotSpecError, match=r"leg_geometry\.l2: value 0\.25 but the MJCF "
-                                             r"gives 0\.2130 m"):
+    with pytest.raises(RobotSpecError, match=r"leg_geometry\.l2: value 0\.25 for FR but the "
+                                             r"MJCF gives 0\.2130 m"):
         load_robot(path)
 
 
@@ -297,7 +298,7 @@ def test_without_a_stance_the_feet_stand_below_the_hips_within_the_joint_ranges(
             mj.joint(f"{leg}_thigh_joint").range = [-4.501, 0.686]
     robot = load_robot(_variant(tmp_path, edit, GO1_GAINS))
     s = robot.spec
-    assert s.nominal_z_base == pytest.approx(0.75 * (s.l1 + s.l2), abs=1e-6)
+    assert s.nominal_z_base == pytest.approx(0.75 * (s.l1[0] + s.l2[0]), abs=1e-6)
     assert s.knee_sign == (-1, -1, 1, 1)
     knees = np.asarray(s.nominal_joint_angles)[2::3]
     assert np.all(knees[:2] < 0) and np.all(knees[2:] > 0)

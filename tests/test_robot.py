@@ -184,10 +184,10 @@ def test_go1_fk_matches_mujoco(go1: Robot):
             p_base = R.T @ (d.site_xpos[go1.foot_site_ids[i]] - d.xpos[go1.base_body_id])
             p_hip = p_base - np.asarray(s.hip_positions[i])
             p_hip[2] = -p_hip[2]  # hip frame: z down
-            fk = _fk3(qi, s.l1, s.l2, s.lateral_offsets[i], s.pitch_axis[i])
+            fk = _fk3(qi, s.l1[i], s.l2[i], s.lateral_offsets[i], s.pitch_axis[i])
             np.testing.assert_allclose(fk, p_hip, atol=1e-6)
             if spatial_forward_kinematics is not None:
-                jfk = np.asarray(spatial_forward_kinematics(qi, s.l1, s.l2, s.lateral_offsets[i], s.pitch_axis[i]))
+                jfk = np.asarray(spatial_forward_kinematics(qi, s.l1[i], s.l2[i], s.lateral_offsets[i], s.pitch_axis[i]))
                 np.testing.assert_allclose(jfk, p_hip, atol=2e-5)
 
 
@@ -203,8 +203,8 @@ def test_planar_fk_matches_mujoco(planar: Robot):
         for i in range(4):
             q1, q2 = q[2 * i:2 * i + 2]
             p = d.site_xpos[planar.foot_site_ids[i]] - d.xpos[planar.base_body_id] - np.asarray(s.hip_positions[i])
-            x = s.l1 * np.sin(q1) + s.l2 * np.sin(q1 + q2)
-            z = s.l1 * np.cos(q1) + s.l2 * np.cos(q1 + q2)
+            x = s.l1[i] * np.sin(q1) + s.l2[i] * np.sin(q1 + q2)
+            z = s.l1[i] * np.cos(q1) + s.l2[i] * np.cos(q1 + q2)
             np.testing.assert_allclose([p[0], p[1], -p[2]], [x, 0.0, z], atol=1e-6)
 
 
@@ -371,7 +371,8 @@ def test_fixture_loads_converts_and_stands(name: str, caplog):
     # the leg geometry derived from the MJCF, exact against MuJoCo's FK
     geometry = {"go2": (0.213, 0.213, 0.0955), "anymal_c": (0.285, 0.3275, 0.1972),
                 "go1_playground": (0.213, 0.213, 0.08)}[name]
-    assert (s.l1, s.l2, s.abduction_offset) == pytest.approx(geometry, abs=1e-4)
+    for i in range(4):
+        assert (s.l1[i], s.l2[i], s.abduction_offset[i]) == pytest.approx(geometry, abs=1e-4)
     assert robot.fk_error < 1e-5
     assert not [n for n in robot.notes if n.startswith(("pd_gains", "torque_limits"))]
     assert s.timestep == 0.004

@@ -24,7 +24,8 @@ def test_report_states_mapping_geometry_check_stand_gains_and_speed(go1_report):
     r = go1_report
     assert r["legs"]["FL"]["joints"] == ["FL_hip_joint", "FL_thigh_joint", "FL_calf_joint"]
     assert r["legs"]["FL"]["joint_sign"] == [1, 1, 1]
-    assert r["geometry"]["l1_m"] == pytest.approx(0.213)
+    assert r["geometry"]["l1_m"] == pytest.approx([0.213] * 4)
+    assert r["legs"]["RL"]["knee"] == "backward" and r["legs"]["RL"]["depth_offset_m"] == 0.0
     assert r["kinematic_check"]["max_error_m"] < 1e-6
     assert r["stand_test"]["finite"] and 0 < r["stand_test"]["sag_m"] < 0.03
     assert 0 < r["stand_test"]["torque_share_of_limit"] < 1

@@ -178,6 +178,7 @@ def test_gradient_in_float64():
         np.testing.assert_allclose(float(g), float(g_stored), rtol=1e-9)
 
 
+@pytest.mark.heavy
 def test_dot_product_jvp_keeps_values_and_gradients():
     """SimConfig.dot_matmul_jvp (the default) changes how MJX's 3x3 products are
     differentiated, not what a rollout or its gradient is."""
@@ -273,7 +274,7 @@ def test_stance_gains_scale_the_pd_of_stance_legs_only(name):
 @pytest.mark.parametrize("axial", [0.0, 1.0, 0.4])
 @pytest.mark.parametrize("name", ["planar", "go1"])
 def test_weight_feedforward_is_jacobian_transpose_of_the_weight(name, axial):
-    from quad_jax.gait import gaits, kinematics
+    from quad_jax.gait import kinematics
 
     sim = Simulator(load_robot(name), SimConfig(duration=0.1))
     g = sim.geometry
@@ -286,10 +287,11 @@ def test_weight_feedforward_is_jacobian_transpose_of_the_weight(name, axial):
     for leg in range(4):
         if g.abduction_offset is None:
             fk = lambda qq: kinematics.planar_forward_kinematics_vec(  # noqa: E731
-                qq, g.l1, g.l2, g.pitch_axis[leg])
+                qq, g.per_leg("l1")[leg], g.per_leg("l2")[leg], g.pitch_axis[leg])
         else:
             fk = lambda qq: kinematics.spatial_forward_kinematics(  # noqa: E731
-                qq, g.l1, g.l2, gaits.LEG_SIDES[leg] * g.abduction_offset, g.pitch_axis[leg])
+                qq, g.per_leg("l1")[leg], g.per_leg("l2")[leg], g.side_offsets()[leg],
+                g.pitch_axis[leg])
         jac = np.asarray(kinematics.leg_jacobian(fk, q_legs[leg]))
         foot = np.asarray(fk(q_legs[leg]))
         force = np.zeros(jac.shape[0])

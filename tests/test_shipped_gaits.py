@@ -38,8 +38,9 @@ def test_shipped_gait_loads_and_is_reachable(name):
     gait_file = gait_config.load_gait_file(path)
     spec = load_robot(name).spec
     assert gait_file.robot == name and gait_file.commanded_speed == COMMANDED[name]
-    assert (gait_file.leg.l1, gait_file.leg.l2) == pytest.approx((spec.l1, spec.l2))
-    gait_config.check_gait_reachable(gait_file.gait, spec.l1, spec.l2)
+    assert (gait_file.leg.l1, gait_file.leg.l2) == pytest.approx((spec.l1[0], spec.l2[0]))
+    assert len(set(spec.l1 + spec.l2)) == 1  # one leg geometry: the file states it once
+    gait_config.check_legs_reachable(gait_file.gait, list(zip(spec.l1, spec.l2)))
     assert gait_file.gait.swing == "bezier" and gait_file.gait.swing_controls is not None
 
 

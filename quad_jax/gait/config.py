@@ -43,11 +43,21 @@ class _Strict(StrictModel):
     model_config = ConfigDict(frozen=True)
 
 
-class LegConfig(_Strict):
-    """Planar leg segment lengths, m."""
+Length = typing.Annotated[float, Field(gt=0.0, le=10.0)]
 
-    l1: float = Field(0.25, gt=0.0, le=10.0, description="thigh length, m")
-    l2: float = Field(0.25, gt=0.0, le=10.0, description="shank length, m")
+
+class LegConfig(_Strict):
+    """Leg segment lengths, m: one for the four legs, or four (FR, FL, RR, RL)."""
+
+    l1: Length | tuple[Length, Length, Length, Length] = Field(0.25, description="thigh, m")
+    l2: Length | tuple[Length, Length, Length, Length] = Field(0.25, description="shank, m")
+
+    def per_leg(self) -> list[tuple[float, float]]:
+        """``(l1, l2)`` of each leg, FR, FL, RR, RL."""
+        def four(v):
+            return list(v) if isinstance(v, tuple) else [v] * gaits.NUM_LEGS
+
+        return list(zip(four(self.l1), four(self.l2)))
 
 
 class GaitConfig(_Strict):
@@ -127,8 +137,17 @@ class GaitFile(_Strict):
 
     @pydantic.model_validator(mode="after")
     def _reachable(self):
-        check_gait_reachable(self.gait, self.leg.l1, self.leg.l2)
+        check_legs_reachable(self.gait, self.leg.per_leg())
         return self
+
+
+def check_legs_reachable(gait: GaitConfig, legs, depth_offsets=()) -> None:
+    """:func:`check_gait_reachable` for every leg ``(l1, l2)`` of ``legs``, at its stance depth
+    (``z_base`` plus the leg's depth offset, if given)."""
+    offsets = tuple(depth_offsets) or (0.0,) * len(legs)
+    for (l1, l2), offset in sorted(set(zip(legs, offsets))):
+        leg_gait = gait if offset == 0 else gait.model_copy(update={"z_base": gait.z_base + offset})
+        check_gait_reachable(leg_gait, l1, l2)
 
 
 def check_gait_reachable(gait: GaitConfig, l1: float, l2: float) -> None:
@@ -183,6 +202,15 @@ def leg_geometry(leg: LegConfig) -> LegGeometry:
     from quad_jax.gait.planner import LegGeometry
 
     return LegGeometry(l1=leg.l1, l2=leg.l2)
+
+
+def leg_config(l1, l2) -> LegConfig:
+    """The leg section for per-leg lengths: one number where the four legs share it."""
+    def shared(values):
+        values = tuple(float(v) for v in values)
+        return values[0] if len(set(values)) == 1 else values
+
+    return LegConfig(l1=shared(l1), l2=shared(l2))
 
 
 def _shortest(v) -> float:

@@ -134,29 +134,47 @@ def _leg_axes(params: GaitParams) -> GaitParams:
     return axes._replace(swing_controls=0) if swing_is_per_leg(params) else axes
 
 
+PerLeg = float | tuple  # one value for the four legs, or one per leg (FR, FL, RR, RL)
+
+
 @dataclasses.dataclass(frozen=True)
 class LegGeometry:
-    """Static leg geometry shared by the four legs.
+    """Static leg geometry: one value shared by the four legs, or one per leg.
 
     Attributes:
-      l1: thigh length, m.
-      l2: shank/calf length, m.
-      abduction_offset: lateral thigh offset of a 3-DOF leg, m; ``None`` for the
-        planar 2-DOF leg.
+      l1: thigh length, m (or four, FR, FL, RR, RL).
+      l2: shank/calf length, m (or four).
+      abduction_offset: lateral thigh offset of a 3-DOF leg, m, positive outwards (or
+        four); ``None`` for the planar 2-DOF leg.
       pitch_axis: per-leg pitch convention (-1 tutorial, +1 Go1-style).
       knee_sign: per-leg knee bend direction (-1: knee angle negative).
       joint_sign, joint_offset: per joint (FR, FL, RR, RL), how the robot's joint angles
         follow from the leg model's, ``q = joint_sign * q_model + joint_offset``
         (:mod:`quad_jax.robot.leg_mapping`); empty: ``q = q_model``.
+      depth_offset: per leg, how much deeper than ``GaitParams.z_base`` the leg's stance
+        foot sits below its hip, m (hips at different heights, or a nominal stance that
+        differs by leg); empty: every leg at ``z_base``.
+
+    Where the legs share a value it is folded into the compiled function as a constant;
+    per-leg values are vmapped over the legs with the same structure.
     """
 
-    l1: float = 0.25
-    l2: float = 0.25
-    abduction_offset: float | None = None
+    l1: PerLeg = 0.25
+    l2: PerLeg = 0.25
+    abduction_offset: PerLeg | None = None
     pitch_axis: tuple = (-1, -1, -1, -1)
     knee_sign: tuple = (-1, -1, -1, -1)
     joint_sign: tuple = ()
     joint_offset: tuple = ()
+    depth_offset: tuple = ()
+
+    def __post_init__(self):
+        for name in ("l1", "l2", "abduction_offset", "depth_offset"):
+            value = getattr(self, name)
+            if isinstance(value, (tuple, list)) and len(value) not in (
+                    (0, gaits.NUM_LEGS) if name == "depth_offset" else (gaits.NUM_LEGS,)):
+                raise ValueError(f"LegGeometry.{name} must be one number or "
+                                 f"{gaits.NUM_LEGS} (FR, FL, RR, RL), got {value!r}")
 
     @property
     def joints_per_leg(self) -> int:
@@ -166,6 +184,23 @@ class LegGeometry:
     def maps_joints(self) -> bool:
         """Whether the robot's joint angles differ from the leg model's."""
         return any(s != 1 for s in self.joint_sign) or any(o != 0 for o in self.joint_offset)
+
+    def per_leg(self, name: str) -> tuple[float, ...]:
+        """Field ``name`` as four floats (FR, FL, RR, RL); ``abduction_offset`` None is 0."""
+        value = getattr(self, name)
+        if value is None or (name == "depth_offset" and not value):
+            value = 0.0
+        if isinstance(value, (tuple, list)):
+            return tuple(float(v) for v in value)
+        return (float(value),) * gaits.NUM_LEGS
+
+    def side_offsets(self) -> tuple[float, ...]:
+        """Signed lateral thigh offsets per leg (+ left, - right); 0 for planar legs."""
+        return tuple(side * d for side, d in zip(gaits.LEG_SIDES, self.per_leg("abduction_offset")))
+
+    def leg_constant(self, name: str, dtype):
+        """Field ``name`` as a Python number where the legs share it, else a ``(4,)`` array."""
+        return _per_leg(self.per_leg(name), dtype)[0]
 
     def _mapping(self, dtype):
         shape = (gaits.NUM_LEGS, self.joints_per_leg)
@@ -255,12 +290,20 @@ def spatial_foot_targets(params: GaitParams, t, geometry: LegGeometry,
     """Foot targets ``(4, 3)`` as ``[x, y, z]`` in hip frames (y left, z down).
 
     The foot stays in the leg's sagittal plane, directly below the thigh
-    (``y = +-abduction_offset``; 0 for planar legs).
+    (``y = +-abduction_offset``; 0 for planar legs), at the leg's stance depth.
     """
-    xz = foot_targets(params, t, swing_type)
-    offset = geometry.abduction_offset or 0.0
-    y = jnp.asarray(gaits.LEG_SIDES, dtype=xz.dtype) * offset
+    xz = with_depth_offsets(foot_targets(params, t, swing_type), geometry)
+    y = jnp.asarray(geometry.side_offsets(), dtype=xz.dtype)
     return jnp.stack([xz[:, 0], y, xz[:, 1]], axis=-1)
+
+
+def with_depth_offsets(feet, geometry: LegGeometry):
+    """Hip-frame foot targets ``(4, D)`` (z last) with each leg's stance depth offset added
+    to z; unchanged where the geometry has none."""
+    offsets = geometry.per_leg("depth_offset")
+    if not any(offsets):
+        return feet
+    return feet.at[:, -1].add(jnp.asarray(offsets, feet.dtype))
 
 
 def _per_leg(values, dtype):
@@ -272,33 +315,38 @@ def _per_leg(values, dtype):
 
 
 def _leg_ik(geometry: LegGeometry, dtype):
-    """The safe IK of one leg as ``ik(foot, *signs)``, with the per-leg ``signs``
-    (side offset for 3-DOF legs, pitch axis, knee direction) and their vmap axes."""
-    axis, axis_ax = _per_leg(geometry.pitch_axis, dtype)
-    knee, knee_ax = _per_leg(geometry.knee_sign, dtype)
+    """The safe IK of one leg as ``ik(foot, *leg_values)``, with the per-leg values (side
+    offset for 3-DOF legs, lengths, pitch axis, knee direction) and their vmap axes: a
+    value the legs share is a constant (axis None), others are ``(4,)`` arrays (axis 0)."""
+    names = ("l1", "l2", "pitch_axis", "knee_sign")
+    if geometry.abduction_offset is not None:
+        values = [_per_leg(geometry.side_offsets(), dtype)]
+    else:
+        values = []
+    values += [_per_leg(geometry.per_leg(n) if n in ("l1", "l2") else getattr(geometry, n),
+                        dtype) for n in names]
+    leg_values, axes = zip(*values)
+
     if geometry.abduction_offset is None:
-        def planar_ik(foot, a, k):
-            return kinematics.safe_inverse_kinematics(foot[0], foot[-1], geometry.l1, geometry.l2,
+        def planar_ik(foot, l1, l2, a, k):
+            return kinematics.safe_inverse_kinematics(foot[0], foot[-1], l1, l2,
                                                       pitch_axis=a, knee_sign=k)
 
-        return planar_ik, (axis, knee), (axis_ax, knee_ax)
-    offsets, offset_ax = _per_leg(
-        [side * geometry.abduction_offset for side in gaits.LEG_SIDES], dtype)
+        return planar_ik, leg_values, axes
 
-    def spatial_ik(foot, o, a, k):
-        return kinematics.safe_spatial_inverse_kinematics(foot, geometry.l1, geometry.l2, o,
+    def spatial_ik(foot, o, l1, l2, a, k):
+        return kinematics.safe_spatial_inverse_kinematics(foot, l1, l2, o,
                                                           pitch_axis=a, knee_sign=k)
 
-    return spatial_ik, (offsets, axis, knee), (offset_ax, axis_ax, knee_ax)
+    return spatial_ik, leg_values, axes
 
 
 def joints_from_feet(feet, geometry: LegGeometry):
     """Joint targets ``(4, J)`` for hip-frame foot targets ``(4, 2 | 3)``.
 
-    The four legs share the static structure (same ``l1``, ``l2`` and offset
-    magnitude), so the IK runs ONCE, vectorised over the legs; the per-leg signs
-    (pitch axis, knee direction, side) are multiplied in as ``(4,)`` arrays (or
-    folded in as constants where all legs agree).
+    The four legs share the static structure, so the IK runs ONCE, vectorised over the
+    legs; the per-leg values (lengths, pitch axis, knee direction, side offset) are
+    ``(4,)`` arrays, or constants folded in where all legs agree.
     """
     feet = jnp.asarray(feet)
     ik, signs, sign_axes = _leg_ik(geometry, feet.dtype)
@@ -319,7 +367,7 @@ def joint_targets(params: GaitParams, t, geometry: LegGeometry = LegGeometry(),
       Array ``(4, J)`` of the robot's joint angles, J = 2 (planar) or 3 (spatial legs).
     """
     if geometry.abduction_offset is None:
-        feet = foot_targets(params, t, swing_type)
+        feet = with_depth_offsets(foot_targets(params, t, swing_type), geometry)
     else:
         feet = spatial_foot_targets(params, t, geometry, swing_type)
     return geometry.to_robot_joints(joints_from_feet(feet, geometry))
@@ -355,18 +403,23 @@ def joint_target_series(params: GaitParams, times, geometry: LegGeometry = LegGe
     dtype = params.step_time.dtype
     ik, signs, sign_axes = _leg_ik(geometry, dtype)
 
-    def leg_joints(leg, phase, *leg_signs):
+    depth, depth_axis = _per_leg(geometry.per_leg("depth_offset"), dtype)
+
+    def leg_joints(leg, phase, leg_depth, *leg_values):
         x, z = leg_foot_target(leg, phase, swing_type)
+        if any(geometry.per_leg("depth_offset")):
+            z = z + leg_depth
         if geometry.abduction_offset is None:
             foot = jnp.stack([x, z])
         else:  # the foot stays below the thigh: y = the leg's side offset
-            foot = jnp.stack([x, leg_signs[0] + jnp.zeros_like(x), z])
-        q = ik(foot, *leg_signs)
+            foot = jnp.stack([x, leg_values[0] + jnp.zeros_like(x), z])
+        q = ik(foot, *leg_values)
         return tuple(q[j] for j in range(geometry.joints_per_leg))
 
     def at_time(t):
         phases = leg_phases(t, params.step_time, params.offsets)
-        return jax.vmap(leg_joints, (_leg_axes(params), 0) + sign_axes)(params, phases, *signs)
+        return jax.vmap(leg_joints, (_leg_axes(params), 0, depth_axis) + sign_axes)(
+            params, phases, depth, *signs)
 
     columns = jax.vmap(at_time, out_axes=-1)(times.astype(dtype))  # J arrays (4, T)
     return geometry.to_robot_joints(jnp.stack(columns, axis=1))

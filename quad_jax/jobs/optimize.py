@@ -595,7 +595,7 @@ def _write_best_gait(out_dir: Path, opt: GaitOptimizer, params) -> Path:
     spec = opt.sim.robot.spec
     return gait_config.write_gait_file(
         out_dir / "best_gait.yaml", params, swing="bezier",
-        leg=gait_config.LegConfig(l1=spec.l1, l2=spec.l2), robot=spec.name,
+        leg=gait_config.leg_config(spec.l1, spec.l2), robot=spec.name,
         commanded_speed=opt.cfg.objective.target_speed)
 
 
@@ -647,7 +647,9 @@ def robot_model_record(robot) -> dict:
             "converted_actuators": len(robot.converted_actuators),
             "warnings": list(robot.notes), "timestep": spec.timestep,
             "kp": list(spec.kp), "kd": list(spec.kd), "torque_limits": list(spec.torque_limits),
-            "l1": spec.l1, "l2": spec.l2, "abduction_offset": spec.abduction_offset,
+            "l1": list(spec.l1), "l2": list(spec.l2),
+            "abduction_offset": None if spec.abduction_offset is None else list(spec.abduction_offset),
+            "depth_offsets": list(spec.depth_offsets),
             "kinematic_check_error_m": robot.fk_error}
 
 

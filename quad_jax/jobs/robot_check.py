@@ -44,7 +44,13 @@ def check_robot(robot: Robot, timing: bool = True) -> dict:
             "hip_position_m": [round(v, 5) for v in spec.hip_positions[i]],
             "pitch_axis": spec.pitch_axis[i],
             "knee_sign": spec.knee_sign[i],
+            "knee": "forward" if spec.knee_sign[i] * spec.pitch_axis[i] > 0 else "backward",
+            "l1_m": spec.l1[i],
+            "l2_m": spec.l2[i],
+            "abduction_offset_m": None if spec.abduction_offset is None else spec.abduction_offset[i],
+            "depth_offset_m": spec.depth_offsets[i],
             "foot_geom": spec.foot_geoms[i],
+            "foot_site": None if spec.foot_sites is None else spec.foot_sites[i],
         }
     dt = float(m.opt.timestep)
     ratios = gain_ratios(spec.kp, spec.kd, spec.torque_limits, robot.stance_load, dt)
@@ -54,7 +60,10 @@ def check_robot(robot: Robot, timing: bool = True) -> dict:
         "mass_kg": round(robot.total_mass, 4),
         "base": {"body": spec.base_body, "joints": spec.base_joints},
         "legs": legs,
-        "geometry": {"l1_m": spec.l1, "l2_m": spec.l2, "abduction_offset_m": spec.abduction_offset,
+        "geometry": {"l1_m": list(spec.l1), "l2_m": list(spec.l2),
+                     "abduction_offset_m": None if spec.abduction_offset is None
+                     else list(spec.abduction_offset),
+                     "depth_offsets_m": list(spec.depth_offsets),
                      "nominal_z_base_m": spec.nominal_z_base,
                      "nominal_base_height_m": spec.nominal_base_height},
         "kinematic_check": {"max_error_m": robot.fk_error,
@@ -113,12 +122,14 @@ def format_report(report: dict) -> str:
     for leg, info in report["legs"].items():
         lines.append(f"  {leg}: joints {', '.join(info['joints'])}; signs {info['joint_sign']}, "
                      f"zero offsets {info['joint_offset_rad']} rad; hip {info['hip_position_m']} m; "
-                     f"pitch axis {info['pitch_axis']:+d}, knee bends {info['knee_sign']:+d}")
-    offset = g["abduction_offset_m"]
+                     f"pitch axis {info['pitch_axis']:+d}, knee bends {info['knee_sign']:+d} "
+                     f"(points {info['knee']})")
+        offset = info["abduction_offset_m"]
+        lines.append(f"      l1 {info['l1_m']:.4f} m, l2 {info['l2_m']:.4f} m, abduction offset "
+                     f"{'-' if offset is None else f'{offset:.4f} m'}, stance depth offset "
+                     f"{info['depth_offset_m'] * 1e3:+.1f} mm")
     lines += [
-        f"leg geometry: l1 {g['l1_m']:.4f} m, l2 {g['l2_m']:.4f} m, abduction offset "
-        f"{'-' if offset is None else f'{offset:.4f} m'}; nominal hip height "
-        f"{g['nominal_z_base_m']:.4f} m",
+        f"nominal hip height {g['nominal_z_base_m']:.4f} m (mean over the legs)",
         f"kinematic check: leg model vs MuJoCo FK at {k['poses']} poses, largest foot error "
         f"{k['max_error_m'] * 1e3:.3f} mm (tolerance {k['tolerance_m'] * 1e3:g} mm)",
         "prepared for MJX: " + ("; ".join(report["prepared_for_mjx"]) or "nothing to change"),
@@ -170,7 +181,7 @@ def write_picture(robot: Robot, path: Path) -> None:
     kin.at(q_nom)
     fig, (side, front) = plt.subplots(1, 2, figsize=(11, 5))
     colors = dict(zip(LEG_NAMES, ("tab:red", "tab:orange", "tab:blue", "tab:cyan")))
-    arrow = 0.3 * spec.l1
+    arrow = 0.3 * min(spec.l1)
     for i, leg in enumerate(LEG_NAMES):
         jids = robot.joint_ids[i * jpl:(i + 1) * jpl]
         chain = np.array([kin.anchor(j) for j in jids] + [kin.geom(robot.foot_geom_ids[i])])
@@ -210,7 +221,7 @@ def _model_chain(spec, leg: int, q_robot: np.ndarray, hip: np.ndarray) -> np.nda
     q = sign * (q_robot - offset)
     pa, d = spec.pitch_axis[leg], spec.lateral_offsets[leg]
     points = []
-    for l1, l2 in ((0.0, 0.0), (spec.l1, 0.0), (spec.l1, spec.l2)):
+    for l1, l2 in ((0.0, 0.0), (spec.l1[leg], 0.0), (spec.l1[leg], spec.l2[leg])):
         if jpl == 3:
             x, y, z = np.asarray(kinematics.spatial_forward_kinematics(q, l1, l2, d, pa))
         else:

@@ -158,13 +158,17 @@ def prepare(robot, gait=None, seconds: float = DEFAULT_SECONDS,
     gait_file = gait_config.load_gait_file(path)
     raw = gait_config.read_yaml(path, "gait file")
     if "leg" in raw:
-        l1, l2 = gait_file.leg.l1, gait_file.leg.l2
-        if abs(l1 - spec.l1) > _LEG_TOLERANCE or abs(l2 - spec.l2) > _LEG_TOLERANCE:
+        robot_legs = list(zip(spec.l1, spec.l2))
+        if any(abs(a - b) > _LEG_TOLERANCE for given, leg in zip(gait_file.leg.per_leg(), robot_legs)
+               for a, b in zip(given, leg)):
+            leg = gait_config.leg_config(spec.l1, spec.l2)
             raise ConfigError(
-                f"gait file {str(path)!r}: leg section (l1={l1}, l2={l2}) does not match robot "
-                f"{spec.name!r} (l1={spec.l1}, l2={spec.l2}); fix or remove the 'leg' section")
+                f"gait file {str(path)!r}: leg section (l1={gait_file.leg.l1}, "
+                f"l2={gait_file.leg.l2}) does not match robot {spec.name!r} (l1={leg.l1}, "
+                f"l2={leg.l2}); fix or remove the 'leg' section")
     try:
-        gait_config.check_gait_reachable(gait_file.gait, spec.l1, spec.l2)
+        gait_config.check_legs_reachable(gait_file.gait, list(zip(spec.l1, spec.l2)),
+                                         spec.depth_offsets)
     except ValueError as err:
         raise ConfigError(f"gait file {str(path)!r} on robot {spec.name!r}: {err}") from None
     params = gait_config.gait_params(gait_file.gait)

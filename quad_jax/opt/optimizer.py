@@ -217,8 +217,11 @@ def default_bounds(sim: Simulator, cfg: OptimizeConfig) -> SearchBounds:
 def _robot_scaled_bounds(spec, given, fixed: dict, degree: int) -> dict:
     """``[low, high]`` of z_base, step_length, step_height and penetration for a robot."""
     z_nom = spec.nominal_z_base
-    r_max = spec.l1 + spec.l2 - 0.005
-    r_min = abs(spec.l1 - spec.l2)
+    # Every leg must reach: the shortest outer and the largest inner radius, at the
+    # deepest and the shallowest leg's stance (depth offsets).
+    r_min, r_max = spec.reach
+    r_max = r_max - 0.005 - max(spec.depth_offsets)
+    r_min = r_min - min(spec.depth_offsets)
     if given.z_base and not r_min < given.z_base[0] <= given.z_base[1] < r_max:
         raise ConfigError(f"search_space.bounds.z_base = {given.z_base} m is outside the reach "
                           f"of robot {spec.name!r}'s legs: allowed ({r_min:.4f}, {r_max:.4f}) m")

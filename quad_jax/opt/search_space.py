@@ -119,9 +119,15 @@ class SearchSpace:
         return v, v
 
     def _check_reachable(self) -> None:
-        l1, l2 = self.geometry.l1, self.geometry.l2
+        """Every leg's workspace holds the bounds box (each leg at its stance depth)."""
+        g = self.geometry
+        legs = zip(g.per_leg("l1"), g.per_leg("l2"), g.per_leg("depth_offset"))
+        for l1, l2, depth in sorted(set(legs)):
+            self._check_leg_reachable(l1, l2, depth)
+
+    def _check_leg_reachable(self, l1: float, l2: float, depth: float) -> None:
         r_min, r_max = abs(l1 - l2) + kinematics.SAFE_MARGIN, l1 + l2 - kinematics.SAFE_MARGIN
-        z_lo, z_hi = self._range("z_base")
+        z_lo, z_hi = (z + depth for z in self._range("z_base"))
         _, l_hi = self._range("step_length")
         _, h_hi = self._range("step_height")
         duty_lo, _ = self._range("duty")

@@ -176,76 +176,109 @@ def _leg_joints(legs: list[_LegModel], joint_ids: list[int], joint_names: list[s
 
 
 class _Geometry(typing.NamedTuple):
-    l1: float
-    l2: float
-    abduction_offset: Optional[float]
+    """Per leg (FR, FL, RR, RL): lengths and the outward abduction offset (None: 2 joints)."""
+
+    l1: tuple[float, ...]
+    l2: tuple[float, ...]
+    abduction_offset: Optional[tuple[float, ...]]
 
 
-def _shared_geometry(ctx: Ctx, models: list[leg_mapping.LegModel],
-                     given: Optional[_LegGeometryModel], jpl: int) -> _Geometry:
-    """The one leg geometry the planner uses: the legs' derived lengths and abduction
-    offset, which must agree across legs (and with the spec's ``leg_geometry``, if given)."""
+_GEOMETRY_MEANING = {"l1": "pitch joint -> knee joint", "l2": "knee joint -> foot centre",
+                     "abduction_offset": "abduction axis -> foot, sideways (+ outwards)"}
+
+
+def _leg_geometry(ctx: Ctx, models: list[leg_mapping.LegModel],
+                  given: Optional[_LegGeometryModel], jpl: int) -> _Geometry:
+    """Each leg's lengths and abduction offset as derived from the MJCF (legs may differ;
+    values that agree within the FK tolerance are the legs' mean), checked against the
+    spec's ``leg_geometry`` where given (one value for all legs, or four)."""
     tol = leg_mapping.FK_TOLERANCE
-    lateral = [m.lateral_offset * (1 if name in ("FL", "RL") else -1)
-               for name, m in zip(LEG_NAMES, models)]
     derived = {"l1": [m.l1 for m in models], "l2": [m.l2 for m in models],
-               "abduction_offset": lateral if jpl == 3 else None}
-    what = {"l1": "pitch joint -> knee joint", "l2": "knee joint -> foot centre",
-            "abduction_offset": "abduction axis -> foot, sideways (+ outwards)"}
+               "abduction_offset": [m.lateral_offset * (1 if name in ("FL", "RL") else -1)
+                                    for name, m in zip(LEG_NAMES, models)] if jpl == 3 else None}
     values = {}
     for key, per_leg in derived.items():
         if per_leg is None:
             values[key] = None
             continue
-        if max(per_leg) - min(per_leg) > tol or min(per_leg) < -tol:
-            raise ctx.err("legs", f"the legs' {key} ({what[key]}) differ or point inwards: "
-                                  f"{dict(zip(LEG_NAMES, np.round(per_leg, 4).tolist()))} m; the "
-                                  "planner uses one leg geometry for all four legs")
-        values[key] = max(float(np.mean(per_leg)), 0.0)
+        if min(per_leg) < (tol if key != "abduction_offset" else -tol):
+            raise ctx.err("legs", f"the legs' {key} ({_GEOMETRY_MEANING[key]}) must be "
+                                  f"{'positive' if key != 'abduction_offset' else 'outwards'}: "
+                                  f"{dict(zip(LEG_NAMES, np.round(per_leg, 4).tolist()))} m")
+        if max(per_leg) - min(per_leg) <= tol:  # one geometry: the legs' mean, stated once
+            per_leg = [float(np.mean(per_leg))] * 4
+        values[key] = tuple(max(float(v), 0.0) for v in per_leg)
         spec_value = None if given is None else getattr(given, key)
-        if spec_value is not None and abs(spec_value - values[key]) > tol:
-            raise ctx.err(f"leg_geometry.{key}",
-                          f"value {spec_value:g} but the MJCF gives {values[key]:.4f} m "
-                          f"({what[key]}, in the zero pose); remove it to use the MJCF's value")
+        if spec_value is not None:
+            _check_given_geometry(ctx, key, spec_value, values[key])
     return _Geometry(**values)
 
 
+def _check_given_geometry(ctx: Ctx, key: str, given, derived: tuple[float, ...]) -> None:
+    """The spec's ``leg_geometry.<key>`` (one number or four) must match the MJCF's."""
+    field = f"leg_geometry.{key}"
+    stated = [given] * 4 if not isinstance(given, list) else given
+    if len(stated) != 4:
+        raise ctx.err(field, f"expected one number (all legs) or 4 (FR, FL, RR, RL), got {given}")
+    for name, s, d in zip(LEG_NAMES, stated, derived):
+        if abs(s - d) > leg_mapping.FK_TOLERANCE:
+            raise ctx.err(field, f"value {s:g} for {name} but the MJCF gives {d:.4f} m "
+                                 f"({_GEOMETRY_MEANING[key]}, in the zero pose); remove it to "
+                                 "use the MJCF's values")
+
+
 def _default_stance(ctx: Ctx, m: mujoco.MjModel, joint_ids: list[int],
-                    models: list[leg_mapping.LegModel], geometry: _Geometry) -> list[float]:
-    """Joint angles with each foot :data:`DEFAULT_STANCE_DEPTH` of the leg's reach below
-    its hip: the knee bent negative (the tutorial's convention) unless only the other
-    bend lies within the joints' ranges."""
+                    models: list[leg_mapping.LegModel], geometry: _Geometry,
+                    knees: list[Optional[int]]) -> list[float]:
+    """Joint angles with every foot :data:`DEFAULT_STANCE_DEPTH` of the shortest leg's reach
+    below the mean hip height (a level body). Each knee bends as ``knees`` says (the leg
+    model's knee sign, from the spec's ``knee``) or else as the joint ranges allow: of the
+    two bends that fit the ranges, the one with more room to the knee's limits (the
+    tutorial's negative bend on a tie)."""
     jpl = len(models[0].joint_sign)
-    depth = DEFAULT_STANCE_DEPTH * (geometry.l1 + geometry.l2)
+    depth = DEFAULT_STANCE_DEPTH * min(a + b for a, b in zip(geometry.l1, geometry.l2))
+    mean_hip = float(np.mean([mdl.hip_position[2] for mdl in models]))
     q: list[float] = []
     for i, model in enumerate(models):
         jids = joint_ids[i * jpl:(i + 1) * jpl]
-        if not kinematics.is_reachable(0.0, depth, geometry.l1, geometry.l2):
+        leg_depth = depth + model.hip_position[2] - mean_hip
+        l1, l2 = geometry.l1[i], geometry.l2[i]
+        if not kinematics.is_reachable(0.0, leg_depth, l1, l2):
             raise ctx.err("nominal", f"not given, and no 'home'/'standing' keyframe; the "
-                                     f"default stance (feet {depth:.3f} m below the hips) is "
-                                     "out of the legs' reach: give nominal.joint_angles")
-        for knee in (-1, 1):
+                                     f"default stance (feet {leg_depth:.3f} m below "
+                                     f"{LEG_NAMES[i]}'s hip) is out of its reach: give "
+                                     "nominal.joint_angles")
+        fits = []
+        for knee in ((-1, 1) if knees[i] is None else (knees[i],)):
             if jpl == 3:
                 q_leg = kinematics.spatial_inverse_kinematics(
-                    np.array([0.0, model.lateral_offset, depth]), geometry.l1, geometry.l2,
+                    np.array([0.0, model.lateral_offset, leg_depth]), l1, l2,
                     model.lateral_offset, model.pitch_axis, knee)
             else:
-                q_leg = kinematics.inverse_kinematics(0.0, depth, geometry.l1, geometry.l2,
-                                                      model.pitch_axis, knee)
+                q_leg = kinematics.inverse_kinematics(0.0, leg_depth, l1, l2, model.pitch_axis,
+                                                      knee)
             angles = model.to_robot(np.asarray(q_leg, dtype=float))
-            inside = all(not m.jnt_limited[j] or m.jnt_range[j, 0] <= a <= m.jnt_range[j, 1]
-                         for j, a in zip(jids, angles))
-            if inside:
-                break
-        else:
+            room = [min(a - m.jnt_range[j, 0], m.jnt_range[j, 1] - a) if m.jnt_limited[j]
+                    else math.inf for j, a in zip(jids, angles)]
+            if min(room) >= 0:
+                fits.append((room[-1], -knee, angles))
+        if not fits:
             raise ctx.err("nominal", f"not given, and no 'home'/'standing' keyframe; the "
-                                     f"default stance (feet {depth:.3f} m below the hips) is "
-                                     f"outside {LEG_NAMES[i]}'s joint ranges with either knee "
-                                     "bend: give nominal.joint_angles or nominal.keyframe")
-        q += angles.tolist()
+                                     f"default stance (feet {leg_depth:.3f} m below the hip) is "
+                                     f"outside {LEG_NAMES[i]}'s joint ranges with "
+                                     f"{'either knee bend' if knees[i] is None else 'its knee'}"
+                                     ": give nominal.joint_angles or nominal.keyframe")
+        q += max(fits, key=lambda f: f[:2])[2].tolist()
     ctx.info.append(f"nominal stance not given and no 'home'/'standing' keyframe: feet "
-                    f"{depth:.3f} m below the hips")
+                    f"{depth:.3f} m below the mean hip height")
     return q
+
+
+def _spec_knees(legs: list[_LegModel], models: list[leg_mapping.LegModel]) -> list[Optional[int]]:
+    """Per leg, the leg-model knee sign the spec's ``knee`` asks for (None: not given). A
+    knee points forward when the pitch axis and the knee sign agree (the tutorial's leg)."""
+    return [None if leg.knee is None else (1 if leg.knee == "forward" else -1) * mdl.pitch_axis
+            for leg, mdl in zip(legs, models)]
 
 
 def _nominal_joint_angles(ctx: Ctx, m: mujoco.MjModel, nom: _NominalModel, jpl: int,
@@ -305,12 +338,13 @@ def _nominal_heights(
     jpl: int,
     hip_positions: tuple[tuple[float, float, float], ...],
     feet: Feet,
-) -> tuple[float, float]:
-    """(z_base, base height) in the nominal pose.
+) -> tuple[float, float, tuple[float, ...]]:
+    """(z_base, base height, depth offsets) in the nominal pose.
 
     z_base: the mean hip-to-foot-centre height (z down), checked against the spec's
     ``nominal.z_base`` if given. Base height: of the base body above the floor, upright,
-    with the lowest foot just touching.
+    with the lowest foot just touching. Depth offsets: each leg's hip-to-foot height minus
+    the mean, zero where all agree within :data:`_POS_TOL`.
     """
     kin.at(q_nom)
     zs, bottoms = [], []
@@ -329,14 +363,15 @@ def _nominal_heights(
         z_base = float(nom.z_base)
     else:
         z_base = z_mj
+    offsets = (0.0,) * 4
     if max(zs) - min(zs) > _POS_TOL:
-        ctx.notes.append(
-            f"nominal hip-to-foot heights differ across legs: {np.round(zs, 4).tolist()}"
-        )
+        offsets = tuple(round(z - z_mj, 6) for z in zs)
+        ctx.info.append(f"nominal hip-to-foot heights differ across legs: "
+                        f"{np.round(zs, 4).tolist()} m; each leg keeps its own")
     base_height = float(-min(bottoms))
     if base_height <= 0:
         raise ctx.err("nominal", "feet are not below the base in the nominal pose")
-    return z_base, base_height
+    return z_base, base_height, offsets
 
 
 def _nominal_qpos(kin: leg_mapping.Kinematics, base: Base, q_nom: list[float],
@@ -356,13 +391,20 @@ def _nominal_qpos(kin: leg_mapping.Kinematics, base: Base, q_nom: list[float],
     return tuple(float(v) for v in d.qpos)
 
 
-def _knee_signs(models: list[leg_mapping.LegModel], q_nom: list[float], jpl: int) -> tuple[int, ...]:
+def _knee_signs(ctx: Ctx, models: list[leg_mapping.LegModel], q_nom: list[float], jpl: int,
+                knees: list[Optional[int]]) -> tuple[int, ...]:
     """Per leg, the sign of the leg-model knee angle at the nominal stance: the IK branch
-    that matches it (ANYmal's hind knees bend the other way)."""
-    return tuple(
-        1 if model.to_model(q_nom[i * jpl:(i + 1) * jpl])[-1] > 0 else -1
-        for i, model in enumerate(models)
-    )
+    that matches it (ANYmal's hind knees bend the other way), which must be the spec's
+    ``knee`` where given."""
+    signs = []
+    for i, model in enumerate(models):
+        sign = 1 if model.to_model(q_nom[i * jpl:(i + 1) * jpl])[-1] > 0 else -1
+        if knees[i] is not None and knees[i] != sign:
+            raise ctx.err(f"legs.{LEG_NAMES[i]}.knee",
+                          f"the nominal stance bends {LEG_NAMES[i]}'s knee the other way; "
+                          "remove 'knee' or change the nominal stance")
+        signs.append(sign)
+    return tuple(signs)
 
 
 class _Gains(typing.NamedTuple):
@@ -421,15 +463,18 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
                                  base.qpos_adr if base.kind == "free" else None, qadr)
     leg_joints = _leg_joints(legs, joint_ids, joint_names, feet, jpl)
     models = [leg_mapping.derive_leg(kin, leg, ctx.err) for leg in leg_joints]
-    geometry = _shared_geometry(ctx, models, sm.leg_geometry, jpl)
+    geometry = _leg_geometry(ctx, models, sm.leg_geometry, jpl)
+    knees = _spec_knees(legs, models)
     nominal = sm.nominal or _NominalModel()
-    q_nom = _nominal_joint_angles(ctx, m, nominal, jpl, qadr,
-                                  lambda: _default_stance(ctx, m, joint_ids, models, geometry))
+    q_nom = _nominal_joint_angles(
+        ctx, m, nominal, jpl, qadr, lambda: _default_stance(ctx, m, joint_ids, models, geometry,
+                                                            knees))
     ranges = _joint_ranges(ctx, m, joint_ids, joint_names, q_nom)
     fk_error = leg_mapping.check_forward_kinematics(
         kin, leg_joints, models, leg_mapping.check_poses(np.array(q_nom), list(ranges)), ctx.err)
     hip_positions = tuple(mdl.hip_position for mdl in models)
-    z_base, base_height = _nominal_heights(ctx, kin, nominal, q_nom, jpl, hip_positions, feet)
+    z_base, base_height, depth_offsets = _nominal_heights(ctx, kin, nominal, q_nom, jpl,
+                                                          hip_positions, feet)
     nominal_qpos = _nominal_qpos(kin, base, q_nom, base_height)
     load = gains.stance_load(m, nominal_qpos, [int(m.jnt_dofadr[j]) for j in joint_ids],
                              feet.geom_ids, jpl)
@@ -457,9 +502,10 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
         nominal_base_height=base_height,
         timestep=float(m.opt.timestep),
         joint_ranges=ranges,
-        knee_sign=_knee_signs(models, q_nom, jpl),
+        knee_sign=_knee_signs(ctx, models, q_nom, jpl, knees),
         joint_sign=tuple(s for mdl in models for s in mdl.joint_sign),
         joint_offset=tuple(o for mdl in models for o in mdl.joint_offset),
+        depth_offsets=depth_offsets,
     )
     robot = Robot(
         spec=spec,

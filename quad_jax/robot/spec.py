@@ -15,6 +15,7 @@ from typing import Literal, Optional, Union
 import mujoco
 from pydantic import BaseModel, ConfigDict
 
+from quad_jax.gait.planner import LegGeometry
 from quad_jax.robot import gains
 
 WALKING_FROUDE = 0.23  # v^2 / (g h) of the suggested commanded speed (planar: 1.0 m/s)
@@ -39,6 +40,7 @@ class _LegModel(_Strict):
     foot_site: Optional[str] = None
     hip_position: Optional[list[Number]] = None
     pitch_axis: Optional[Literal[1, -1]] = None
+    knee: Optional[Literal["forward", "backward"]] = None  # where the bent knee points
 
 
 class _LegsModel(_Strict):
@@ -49,9 +51,9 @@ class _LegsModel(_Strict):
 
 
 class _LegGeometryModel(_Strict):
-    l1: Optional[Number] = None
-    l2: Optional[Number] = None
-    abduction_offset: Optional[Number] = None
+    l1: Optional[NumOrList] = None
+    l2: Optional[NumOrList] = None
+    abduction_offset: Optional[NumOrList] = None
 
 
 class _PDModel(_Strict):
@@ -105,9 +107,11 @@ class RobotSpec:
     foot_sites: Optional[tuple[str, ...]]
     hip_positions: tuple[tuple[float, float, float], ...]
     pitch_axis: tuple[int, ...]
-    l1: float
-    l2: float
-    abduction_offset: Optional[float]
+    # Per leg (FR, FL, RR, RL): thigh and shank lengths, the abduction offset (outwards;
+    # None for 2-joint legs) and how much deeper than nominal_z_base the leg's foot stands.
+    l1: tuple[float, ...]
+    l2: tuple[float, ...]
+    abduction_offset: Optional[tuple[float, ...]]
     kp: tuple[float, ...]
     kd: tuple[float, ...]
     torque_limits: tuple[float, ...]
@@ -122,6 +126,7 @@ class RobotSpec:
     # Per joint: q_mujoco = joint_sign * q_leg_model + joint_offset (quad_jax.robot.leg_mapping).
     joint_sign: tuple[int, ...] = ()
     joint_offset: tuple[float, ...] = ()
+    depth_offsets: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
 
     @property
     def n_joints(self) -> int:
@@ -132,10 +137,27 @@ class RobotSpec:
         """Signed lateral offset d per leg (+ left, - right); 0 for 2-DOF legs."""
         if self.abduction_offset is None:
             return (0.0,) * 4
-        return tuple(
-            self.abduction_offset if n in ("FL", "RL") else -self.abduction_offset
-            for n in self.leg_names
-        )
+        return tuple(d if n in ("FL", "RL") else -d
+                     for n, d in zip(self.leg_names, self.abduction_offset))
+
+    @property
+    def reach(self) -> tuple[float, float]:
+        """``(inner, outer)`` radius of the workspace every leg reaches, m:
+        ``max |l1 - l2|`` and ``min (l1 + l2)`` over the legs."""
+        return (max(abs(a - b) for a, b in zip(self.l1, self.l2)),
+                min(a + b for a, b in zip(self.l1, self.l2)))
+
+    def leg_geometry(self) -> LegGeometry:
+        """The planner's :class:`~quad_jax.gait.planner.LegGeometry` of these legs (a
+        value all legs share is stated once)."""
+        def shared(values):
+            return None if values is None else (
+                values[0] if len(set(values)) == 1 else tuple(values))
+
+        return LegGeometry(shared(self.l1), shared(self.l2), shared(self.abduction_offset),
+                           tuple(self.pitch_axis), tuple(self.knee_sign), tuple(self.joint_sign),
+                           tuple(self.joint_offset),
+                           self.depth_offsets if any(self.depth_offsets) else ())
 
     @property
     def walking_speed(self) -> float:

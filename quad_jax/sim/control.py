@@ -155,7 +155,7 @@ def weight_feedforward(geometry: LegGeometry, total_mass, q, stance, axial=0.0):
     the gradients written out in closed form (cheap to compile in ``jax.grad``).
 
     Args:
-      geometry: the legs' link lengths, abduction offset and axes.
+      geometry: the legs' link lengths, abduction offsets and axes (shared or per leg).
       total_mass: the robot's mass, kg.
       q: the robot's joint angles ``(J,)`` (spec order).
       stance: per-leg weight share ``(4,)`` (1 = on the ground, 0 = swinging).
@@ -168,10 +168,11 @@ def weight_feedforward(geometry: LegGeometry, total_mass, q, stance, axial=0.0):
     # Planar depth zp = l1 cos q1 + l2 cos(q1 + q2) and x = l1 sin q1 + l2 sin(q1 + q2)
     # (pitch_axis flips the sign of x and of dx/dq alike: x dx/dq is unchanged).
     sin_12, cos_12 = jnp.sin(hip + knee), jnp.cos(hip + knee)
-    x = g.l1 * jnp.sin(hip) + g.l2 * sin_12
-    zp = g.l1 * jnp.cos(hip) + g.l2 * cos_12
-    dz_hip, dz_knee = -x, -g.l2 * sin_12
-    dx_hip, dx_knee = zp, g.l2 * cos_12
+    l1, l2 = g.leg_constant("l1", q.dtype), g.leg_constant("l2", q.dtype)
+    x = l1 * jnp.sin(hip) + l2 * sin_12
+    zp = l1 * jnp.cos(hip) + l2 * cos_12
+    dz_hip, dz_knee = -x, -l2 * sin_12
+    dx_hip, dx_knee = zp, l2 * cos_12
     if g.abduction_offset is None:
         z = zp
         grad_z = jnp.stack([dz_hip, dz_knee], axis=-1)
@@ -179,7 +180,7 @@ def weight_feedforward(geometry: LegGeometry, total_mass, q, stance, axial=0.0):
     else:
         # z = zp cos q0 - d sin q0; x does not depend on the abduction angle q0.
         abd = q_legs[:, 0]
-        d = jnp.asarray(gaits.LEG_SIDES, q.dtype) * g.abduction_offset
+        d = jnp.asarray(g.side_offsets(), q.dtype)
         c, s = jnp.cos(abd), jnp.sin(abd)
         z = zp * c - d * s
         grad_z = jnp.stack([-zp * s - d * c, c * dz_hip, c * dz_knee], axis=-1)

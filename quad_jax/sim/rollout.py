@@ -32,7 +32,7 @@ from quad_jax.sim import control, mjx_grad
 from quad_jax.gait import kinematics
 from quad_jax.core.mjx_import import mjx
 from quad_jax.sim.control import GRAVITY, JointCommands, Push, no_push  # noqa: F401 (re-exported)
-from quad_jax.gait.planner import GaitParams, LegGeometry
+from quad_jax.gait.planner import GaitParams
 from quad_jax.robot.standing import settle
 from quad_jax.sim.config import REMAT_MODES, SimConfig  # noqa: F401 (re-exported)
 from quad_jax.robot.loader import Robot
@@ -143,9 +143,7 @@ class Simulator:
         self.model = mjx.put_model(self.mj_model, impl="jax")
         self.settled_data = settle(robot, config.settle_time)[0]
         self.init_data = mjx.put_data(self.mj_model, self.settled_data, impl="jax")
-        self.geometry = LegGeometry(spec.l1, spec.l2, spec.abduction_offset,
-                                    tuple(spec.pitch_axis), tuple(spec.knee_sign),
-                                    tuple(spec.joint_sign), tuple(spec.joint_offset))
+        self.geometry = spec.leg_geometry()
         self.physics_dt = float(self.mj_model.opt.timestep)
         self.control_dt = self.physics_dt * config.control_decimation
         self.num_steps = max(1, int(round(config.duration / self.control_dt)))
