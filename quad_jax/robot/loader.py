@@ -129,16 +129,21 @@ def _joints_per_leg(ctx: Ctx, legs: list[_LegModel], lg: Optional[_LegGeometryMo
         return jpl
     for field in ("l1", "l2"):
         v = getattr(lg, field)
-        if v is not None and not (math.isfinite(v) and v > 0):
-            raise ctx.err(f"leg_geometry.{field}", f"must be a length > 0 (metres), got {v!r}")
+        if v is not None and not all(math.isfinite(x) and x > 0 for x in _numbers(v)):
+            raise ctx.err(f"leg_geometry.{field}", f"must be a length > 0 (metres), or four, "
+                                                  f"got {v!r}")
     d = lg.abduction_offset
-    if d is not None and (jpl == 2 or not (math.isfinite(d) and d >= 0)):
+    if d is not None and (jpl == 2 or not all(math.isfinite(x) and x >= 0 for x in _numbers(d))):
         raise ctx.err(
             "leg_geometry.abduction_offset",
-            f"must be >= 0 (metres; the sign per side is implied) for 3-joint legs and null "
-            f"for 2-joint legs; got {d!r} with {jpl}-joint legs",
+            f"must be >= 0 (metres; the sign per side is implied), or four, for 3-joint legs "
+            f"and null for 2-joint legs; got {d!r} with {jpl}-joint legs",
         )
     return jpl
+
+
+def _numbers(value) -> list:
+    return value if isinstance(value, list) else [value]
 
 
 def _prepare(ctx: Ctx, m: mujoco.MjModel, sm: _SpecModel, feet: Feet, floor: int) -> tuple[str, ...]:

@@ -437,20 +437,25 @@ def resolve_feet(ctx: Ctx, m: mujoco.MjModel, legs: list[_LegModel]) -> Feet:
 
 
 def _foot_geom(ctx: Ctx, m: mujoco.MjModel, leg_name: str, leg: _LegModel) -> tuple[int, str]:
-    """The foot geom of one leg, named by foot_geom or foot_body: a colliding sphere."""
-    if (leg.foot_geom is None) == (leg.foot_body is None):
+    """The foot geom of one leg, named by foot_geom or foot_body, or else found from
+    foot_site alone: a colliding sphere."""
+    if leg.foot_geom is not None and leg.foot_body is not None or (
+            leg.foot_geom is None and leg.foot_body is None and leg.foot_site is None):
         raise ctx.err(
             f"legs.{leg_name}",
-            "give exactly one of foot_geom (a geom name) or foot_body (a body whose "
-            f"colliding sphere is the foot); got foot_geom={leg.foot_geom!r}, "
-            f"foot_body={leg.foot_body!r}",
-        )
+            "give one of foot_geom (a geom name), foot_body (a body whose colliding sphere "
+            "is the foot) or foot_site alone (a site on the foot); got "
+            f"foot_geom={leg.foot_geom!r}, foot_body={leg.foot_body!r}")
     if leg.foot_geom is not None:
         gid = find(ctx, m, "geom", leg.foot_geom, f"legs.{leg_name}.foot_geom")
         gname = leg.foot_geom
-    else:
+    elif leg.foot_body is not None:
         gid = _foot_body_sphere(ctx, m, leg_name, leg.foot_body)
         gname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, gid) or f"{leg.foot_body}:sphere"
+    else:
+        gid = _foot_site_sphere(ctx, m, leg_name, leg.foot_site)
+        body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[gid]))
+        gname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, gid) or f"{body}:sphere"
     if m.geom_type[gid] != mujoco.mjtGeom.mjGEOM_SPHERE:
         raise ctx.err(f"legs.{leg_name}.foot_geom", f"foot geom {gname!r} must be a sphere")
     if not (m.geom_contype[gid] or m.geom_conaffinity[gid]):
@@ -464,13 +469,7 @@ def _foot_geom(ctx: Ctx, m: mujoco.MjModel, leg_name: str, leg: _LegModel) -> tu
 def _foot_body_sphere(ctx: Ctx, m: mujoco.MjModel, leg_name: str, body: str) -> int:
     """The one colliding sphere geom of body ``body``."""
     bid = find(ctx, m, "body", body, f"legs.{leg_name}.foot_body")
-    spheres = [
-        g
-        for g in range(m.ngeom)
-        if m.geom_bodyid[g] == bid
-        and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
-        and (m.geom_contype[g] or m.geom_conaffinity[g])
-    ]
+    spheres = _colliding_spheres(m, bid)
     if len(spheres) != 1:
         raise ctx.err(
             f"legs.{leg_name}.foot_body",
@@ -478,6 +477,32 @@ def _foot_body_sphere(ctx: Ctx, m: mujoco.MjModel, leg_name: str, body: str) -> 
             f"found {len(spheres)}; use foot_geom to name the foot geom",
         )
     return spheres[0]
+
+
+def _colliding_spheres(m: mujoco.MjModel, body: int) -> list[int]:
+    return [g for g in range(m.ngeom)
+            if m.geom_bodyid[g] == body and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+            and (m.geom_contype[g] or m.geom_conaffinity[g])]
+
+
+def _foot_site_sphere(ctx: Ctx, m: mujoco.MjModel, leg_name: str, site: str) -> int:
+    """The colliding sphere of a foot named by its site alone: the one on the site's body
+    (of several, the nearest to the site), which must contain the site."""
+    field = f"legs.{leg_name}.foot_site"
+    sid = find(ctx, m, "site", site, field)
+    body = int(m.site_bodyid[sid])
+    spheres = _colliding_spheres(m, body)
+    if not spheres:
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body)
+        raise ctx.err(field, f"site {site!r} is on body {name!r}, which holds no colliding "
+                             "sphere geom; name the foot with foot_geom or foot_body")
+    distance = {g: float(np.linalg.norm(m.geom_pos[g] - m.site_pos[sid])) for g in spheres}
+    gid = min(spheres, key=distance.get)
+    if distance[gid] > m.geom_size[gid, 0]:
+        raise ctx.err(field, f"site {site!r} lies {distance[gid]:.4f} m from the centre of the "
+                             f"nearest foot sphere on its body (radius {m.geom_size[gid, 0]:.4f} "
+                             "m), outside it; name the foot with foot_geom")
+    return gid
 
 
 def _foot_sites(
