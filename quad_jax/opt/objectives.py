@@ -2,7 +2,7 @@
 
 Every term is logged. Terms that would have zero or undefined gradients use
 smooth surrogates: falls enter through ``fall_risk`` (see
-:func:`quad_jax.sim.rollout.rollout_metrics`), not the 0/1 flag.
+:func:`quad_jax.sim.metrics.rollout_metrics`), not the 0/1 flag.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Where a rollout's energy goes: joint work by role, phase and sign, as shares of its CoT.
 
 Both functions split ``sum |tau qdot| dt / (m g d)`` (the ``cost_of_transport``
-metric of :func:`quad_jax.sim.rollout.rollout_metrics`, with its warm-up and fall mask) so
+metric of :func:`quad_jax.sim.metrics.rollout_metrics`, with its warm-up and fall mask) so
 that their parts sum to the metric.
 """
 

@@ -3,9 +3,9 @@
 :func:`native_rollout` runs the loop of :meth:`quad_jax.sim.rollout.Simulator.rollout` with
 the same functions -- same start state (``sim.settled_data``), the same controller
 (:mod:`quad_jax.sim.control`: joint commands with ramp and per-step gains, PD with torque
-limits, push window), the same per-step :class:`~quad_jax.sim.rollout.StepRecord` turned into
-the log by the same :func:`quad_jax.sim.rollout.derive_log` (roll/pitch/yaw, velocity,
-contacts, fall rule) and the same :func:`quad_jax.sim.rollout.rollout_metrics` -- but steps
+limits, push window), the same per-step :class:`~quad_jax.sim.metrics.StepRecord` turned into
+the log by the same :func:`quad_jax.sim.metrics.derive_log` (roll/pitch/yaw, velocity,
+contacts, fall rule) and the same :func:`quad_jax.sim.metrics.rollout_metrics` -- but steps
 the model with ``mujoco.mj_step`` in float64, so an MJX and a native run of one gait
 are directly comparable (:func:`compare_mjx_native`).
 
@@ -121,9 +121,9 @@ def native_rollout(sim: Simulator, params: GaitParams, push: Push | None = None,
         ``MjData`` (read it, e.g. contact forces; do not modify it).
 
     Returns:
-      ``(log, metrics)``: a :class:`~quad_jax.sim.rollout.RolloutLog` of NumPy arrays (same
+      ``(log, metrics)``: a :class:`~quad_jax.sim.metrics.RolloutLog` of NumPy arrays (same
       fields, shapes and fall rule as the MJX rollout) and a dict of plain floats from
-      :func:`quad_jax.sim.rollout.rollout_metrics`. From a step at which MuJoCo found the
+      :func:`quad_jax.sim.metrics.rollout_metrics`. From a step at which MuJoCo found the
       accelerations unstable (it then resets the state) ``log.qpos`` is NaN, as in a
       diverged MJX rollout, and the rollout has fallen there.
     """

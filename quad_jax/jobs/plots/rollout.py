@@ -70,7 +70,7 @@ def _shade_warmup(ax, t: np.ndarray, warmup: float, label: bool = True) -> bool:
 def _scored_mask(t: np.ndarray, valid, warmup: float) -> np.ndarray:
     """Samples the rollout metrics count: after the warm-up and before a fall.
 
-    Same rule as :func:`quad_jax.sim.rollout.rollout_metrics` (``t > warmup + dt / 2`` and
+    Same rule as :func:`quad_jax.sim.metrics.rollout_metrics` (``t > warmup + dt / 2`` and
     ``valid``), with ``dt`` the median sample spacing.
     """
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
