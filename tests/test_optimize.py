@@ -170,7 +170,7 @@ def test_cli_optimize_writes_results_that_simulate_accepts(tmp_path):
                                              "plots"}
     assert sum(summary["phase_seconds"].values()) <= summary["wall_time_s"] + 1e-6
     assert summary["robot_model"]["prepared_for_mjx"] == []  # planar is MJX-ready
-    assert summary["robot_model"]["l1"] == 0.25
+    assert summary["robot_model"]["l1"] == [0.25] * 4  # per leg, FR FL RR RL
     assert "mean_abs_yaw_drift" in summary["evaluation"]
     gait = load_gait_file(out / "best_gait.yaml")
     assert gait.gait.swing == "bezier"
