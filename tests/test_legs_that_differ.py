@@ -195,3 +195,13 @@ def test_barkour_vb_with_foot_sites_loads_stands_and_simulates(tmp_path):
     sim = Simulator(robot, SimConfig(duration=0.5))
     log, metrics = native_rollout(sim, sim.default_gait(step_time=0.4, step_length=0.1))
     assert np.all(np.isfinite(log.qpos)) and not metrics["fell"]
+
+
+def test_the_knee_direction_variants_bend_as_named(tmp_path, load_experiment):
+    module = load_experiment("knee_directions")
+    signs = {"><": (-1, -1, 1, 1), "<<": (-1, -1, -1, -1), ">>": (1, 1, 1, 1),
+             "<>": (1, 1, -1, -1)}
+    for knees, expected in signs.items():
+        robot = load_robot(module.write_variant(knees, tmp_path))
+        assert robot.spec.knee_sign == expected, knees
+        assert robot.spec.l1 == pytest.approx((0.18, 0.18, 0.225, 0.225))
