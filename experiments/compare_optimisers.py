@@ -277,7 +277,44 @@ def summarize(results: dict, budget: int | None = None) -> dict:
                            zip(results[method], needed)]
                 table[method][f"wall_to_cmaes_final{suffix}"] = float(np.median(seconds))
                 table[method][f"wall_ratio_vs_cmaes{suffix}"] = float(np.median(seconds)) / cma_run
+    if len(results) > 1:
+        table["paired"] = paired_differences(results)
     return table
+
+
+BOOTSTRAP_RESAMPLES = 10_000
+BOOTSTRAP_SEED = 0
+
+
+def paired_differences(results: dict) -> dict:
+    """For every pair of methods ``a``, ``b``, the per-seed held-out score difference
+    ``a - b`` on the seeds both ran (the same seed means the same held-out models), the
+    seeds each wins (lower score), and the median difference with a bootstrap 95 % interval
+    (resampling seeds, :data:`BOOTSTRAP_RESAMPLES` times, seeded)."""
+    scores = {m: {r["seed"]: r["held_out"]["score"] for r in runs} for m, runs in results.items()}
+    paired = {}
+    methods = list(results)
+    for i, a in enumerate(methods):
+        for b in methods[i + 1:]:
+            seeds = sorted(set(scores[a]) & set(scores[b]))
+            if not seeds:
+                continue
+            d = np.array([scores[a][s] - scores[b][s] for s in seeds])
+            low, high = bootstrap_median_interval(d)
+            paired[f"{a}_minus_{b}"] = {
+                "seeds": seeds, "differences": [float(v) for v in d],
+                f"{a}_wins": int(np.sum(d < 0)), f"{b}_wins": int(np.sum(d > 0)),
+                "ties": int(np.sum(d == 0)), "median_difference": float(np.median(d)),
+                "ci95_low": low, "ci95_high": high}
+    return paired
+
+
+def bootstrap_median_interval(values: np.ndarray) -> tuple[float, float]:
+    """The 2.5 and 97.5 percentiles of the median of ``values`` resampled with replacement."""
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    draws = rng.choice(values, size=(BOOTSTRAP_RESAMPLES, len(values)), replace=True)
+    low, high = np.percentile(np.median(draws, axis=1), [2.5, 97.5])
+    return float(low), float(high)
 
 
 def _wall_at(wall_curve: list, rollouts: float) -> float:
@@ -309,7 +346,9 @@ def plot(results: dict, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(14, 5), sharey=True)
+    fig = plt.figure(figsize=(20, 5))
+    first = fig.add_subplot(1, 3, 1)
+    axes = [first, fig.add_subplot(1, 3, 2, sharey=first)]
     panels = (("curve", "best training objective", "training (min over noisy draws)"),
               ("held_out_curve", "held-out objective of the best-so-far gait", "held-out"))
     for ax, (key, ylabel, title) in zip(axes, panels):
@@ -332,10 +371,28 @@ def plot(results: dict, path: Path) -> Path:
         ax.set_title(f"{title}: median over seeds, band min-max")
         ax.grid(True, alpha=0.3)
     axes[0].legend()
+    _plot_paired(fig.add_subplot(1, 3, 3), paired_differences(results))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def _plot_paired(ax, paired: dict) -> None:
+    """Each pair's per-seed held-out differences (dots), median and bootstrap 95 % interval."""
+    for i, (pair, row) in enumerate(paired.items()):
+        d = np.asarray(row["differences"])
+        jitter = np.linspace(-0.15, 0.15, len(d)) if len(d) > 1 else np.zeros(1)
+        ax.plot(i + jitter, d, "o", alpha=0.6)
+        ax.errorbar(i + 0.3, row["median_difference"],
+                    yerr=[[row["median_difference"] - row["ci95_low"]],
+                          [row["ci95_high"] - row["median_difference"]]], fmt="ks", capsize=4)
+    ax.axhline(0.0, color="0.5", lw=1)
+    ax.set_xticks(range(len(paired)), [p.replace("_minus_", " - ") for p in paired],
+                  rotation=20, fontsize=8)
+    ax.set_ylabel("held-out score difference per seed (< 0: first method better)")
+    ax.set_title("paired by seed: dots, median and 95 % interval (square)")
+    ax.grid(True, alpha=0.3)
 
 
 def print_table(table: dict) -> None:
@@ -343,13 +400,17 @@ def print_table(table: dict) -> None:
           f"{'at 1/2':>6} | {'v':>5} | {'CoT':>5} | {'rollouts':>8} | {'to CMA-ES':>9} | "
           f"{'held-out':>8} | {'wall':>5}")
     fmt = lambda x, spec: "" if x is None else format(x, spec)  # noqa: E731
-    for m, row in table.items():
+    for m, row in ((m, row) for m, row in table.items() if m != "paired"):
         print(f"{m:>12} | {row['held_out_median']:15.4f} | {row['held_out_min']:7.4f} | "
               f"{row['held_out_max']:7.4f} | {fmt(row.get('held_out_at_half_budget_median'), '6.4f')} | "
               f"{row['speed_median']:5.2f} | {row['cot_median']:5.2f} | "
               f"{row['rollouts_median']:8.0f} | {fmt(row.get('rollouts_ratio_vs_cmaes'), '9.2f')} | "
               f"{fmt(row.get('rollouts_ratio_vs_cmaes_held_out'), '8.2f')} | "
               f"{fmt(row.get('wall_ratio_vs_cmaes_held_out'), '5.2f')}")
+    for pair, row in table.get("paired", {}).items():
+        wins = ", ".join(f"{k[:-5]} {v}" for k, v in row.items() if k.endswith("_wins"))
+        print(f"paired {pair} over {len(row['seeds'])} seeds: median {row['median_difference']:+.4f} "
+              f"(95 % interval {row['ci95_low']:+.4f} to {row['ci95_high']:+.4f}); wins: {wins}")
 
 
 def resummarize(out: Path) -> int:

@@ -40,6 +40,18 @@ def test_summary_counts_rollouts_until_the_cmaes_final_score(compare_script):
     assert (table["cmaes"]["held_out_min"], table["cmaes"]["held_out_max"]) == (0.5, 0.7)
 
 
+def test_paired_differences_match_seeds_count_wins_and_bound_the_median(compare_script):
+    a = [_run(s, [(8, 1.0)], v) for s, v in zip(range(5), (0.9, 1.1, 0.8, 1.0, 0.7))]
+    b = [_run(s, [(8, 1.0)], v) for s, v in zip((4, 3, 2, 1, 0, 9), (1.0, 1.0, 1.0, 1.0, 1.0, 5.0))]
+    pair = compare_script.paired_differences({"a": a, "b": b})["a_minus_b"]
+    assert pair["seeds"] == [0, 1, 2, 3, 4]  # seed 9 has no partner
+    assert pair["differences"] == pytest.approx([-0.1, 0.1, -0.2, 0.0, -0.3])
+    assert (pair["a_wins"], pair["b_wins"], pair["ties"]) == (3, 1, 1)
+    assert pair["median_difference"] == pytest.approx(-0.1)
+    assert -0.3 - 1e-12 <= pair["ci95_low"] <= pair["median_difference"] <= pair["ci95_high"] <= 0.1 + 1e-12
+    assert compare_script.paired_differences({"a": a, "b": b}) == {"a_minus_b": pair}  # seeded
+
+
 def test_resummarize_rewrites_the_summary_of_a_results_file(compare_script, tmp_path):
     results = {"cmaes": [_run(0, [(32, 1.0), (64, 0.6)], 0.7)],
                "first_order": [_run(0, [(16, 0.45), (32, 0.4)], 0.6, [(16, 0.9), (32, 0.6)])]}
@@ -47,6 +59,7 @@ def test_resummarize_rewrites_the_summary_of_a_results_file(compare_script, tmp_
     assert compare_script.main(["--resummarize", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "results.json").read_text())["summary"]
     assert summary["first_order"]["rollouts_to_cmaes_final_held_out"] == 32
+    assert summary["paired"]["cmaes_minus_first_order"]["differences"] == pytest.approx([0.1])
     assert (tmp_path / "compare_optimisers.png").stat().st_size > 0
 
 
