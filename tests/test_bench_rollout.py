@@ -68,6 +68,7 @@ def test_bench_rollout_quick(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.heavy
 def test_bench_compile_quick(tmp_path):
     res = run_quick("bench_compile", tmp_path)
     comp = res["compile"]
