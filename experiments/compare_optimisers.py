@@ -20,6 +20,8 @@ Usage:
     # every method ends by re-scoring its final gaits on 2 fresh models (rollouts counted)
     python experiments/compare_optimisers.py --methods first_order,cmaes --final-selection 2
     python experiments/compare_optimisers.py --resummarize --out results/compare
+    # blocks of seeds summarised together (paired statistics over all their seeds)
+    python experiments/compare_optimisers.py --pool results/a results/b --out results/ab
 """
 
 from __future__ import annotations
@@ -425,6 +427,26 @@ def resummarize(out: Path) -> int:
     return 0
 
 
+def pool(out: Path, folders: list[str]) -> int:
+    """Merge the runs of several ``results.json`` (blocks of seeds, same methods and budget)
+    into ``out/results.json`` and summarise them together."""
+    payloads = [json.loads((Path(f) / "results.json").read_text(encoding="utf-8")) for f in folders]
+    budgets = {p["budget"] for p in payloads}
+    methods = {tuple(sorted(p["results"])) for p in payloads}
+    if len(budgets) != 1 or len(methods) != 1:
+        raise SystemExit(f"error: --pool needs the same budget and methods in every folder; got "
+                         f"budgets {sorted(budgets)} and methods {sorted(methods)}")
+    results = {m: [r for p in payloads for r in p["results"][m]] for m in payloads[0]["results"]}
+    out.mkdir(parents=True, exist_ok=True)
+    payload = {"budget": budgets.pop(), "pooled_from": folders, "results": results,
+               "summary": summarize(results, payloads[0]["budget"])}
+    (out / "results.json").write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
+    plot(results, out / "compare_optimisers.png")
+    print_table(payload["summary"])
+    print(f"wrote {out / 'results.json'} and {out / 'compare_optimisers.png'}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/compare")
@@ -451,9 +473,13 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="tiny smoke run")
     parser.add_argument("--resummarize", action="store_true",
                         help="only recompute the summary and plot of --out/results.json")
+    parser.add_argument("--pool", nargs="+", metavar="DIR", default=None,
+                        help="only merge these folders' results.json into --out and summarise")
     args = parser.parse_args(argv)
     if args.resummarize:
         return resummarize(Path(args.out))
+    if args.pool:
+        return pool(Path(args.out), args.pool)
 
     from quad_jax.core.cache import enable_compilation_cache
     from quad_jax.opt.config import load_optimize_config

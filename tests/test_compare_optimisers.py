@@ -63,6 +63,19 @@ def test_resummarize_rewrites_the_summary_of_a_results_file(compare_script, tmp_
     assert (tmp_path / "compare_optimisers.png").stat().st_size > 0
 
 
+def test_pool_merges_blocks_of_seeds(compare_script, tmp_path):
+    for block, seed in (("a", 0), ("b", 1)):
+        results = {"cmaes": [_run(seed, [(32, 1.0), (64, 0.6)], 0.7)],
+                   "first_order": [_run(seed, [(16, 0.45), (32, 0.4)], 0.6 + seed)]}
+        (tmp_path / block).mkdir()
+        (tmp_path / block / "results.json").write_text(json.dumps({"budget": 64, "results": results}))
+    assert compare_script.main(["--pool", str(tmp_path / "a"), str(tmp_path / "b"),
+                                "--out", str(tmp_path / "ab")]) == 0
+    summary = json.loads((tmp_path / "ab" / "results.json").read_text())["summary"]
+    pair = summary["paired"]["cmaes_minus_first_order"]
+    assert pair["seeds"] == [0, 1] and pair["differences"] == pytest.approx([0.1, -0.9])
+
+
 def test_step_values_read_the_latest_point(compare_script):
     curve = [(16, 0.9), (48, 0.5)]
     got = compare_script._step_values(curve, np.array([8, 16, 40, 48, 64]))
