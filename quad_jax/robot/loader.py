@@ -495,10 +495,7 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
         foot_geoms=feet.geom_names,
         foot_sites=feet.site_names,
         hip_positions=hip_positions,
-        pitch_axis=tuple(mdl.pitch_axis for mdl in models),
-        l1=geometry.l1,
-        l2=geometry.l2,
-        abduction_offset=geometry.abduction_offset,
+        **_leg_model_fields(ctx, models, geometry, q_nom, jpl, knees),
         kp=pd.kp,
         kd=pd.kd,
         torque_limits=torque,
@@ -507,9 +504,6 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
         nominal_base_height=base_height,
         timestep=float(m.opt.timestep),
         joint_ranges=ranges,
-        knee_sign=_knee_signs(ctx, models, q_nom, jpl, knees),
-        joint_sign=tuple(s for mdl in models for s in mdl.joint_sign),
-        joint_offset=tuple(o for mdl in models for o in mdl.joint_offset),
         depth_offsets=depth_offsets,
     )
     robot = Robot(
@@ -544,6 +538,17 @@ def _build(path: Path, sm: _SpecModel) -> Robot:
         robot = _standing_line_search(robot)
     _log_loading(ctx, path, robot)
     return robot
+
+
+def _leg_model_fields(ctx: Ctx, models: list[leg_mapping.LegModel], geometry: _Geometry,
+                      q_nom: list[float], jpl: int, knees: list[Optional[int]]) -> dict:
+    """The :class:`RobotSpec` fields that describe the leg models: axes, lengths, knee
+    bends and the joint mapping."""
+    return dict(pitch_axis=tuple(mdl.pitch_axis for mdl in models), l1=geometry.l1,
+                l2=geometry.l2, abduction_offset=geometry.abduction_offset,
+                knee_sign=_knee_signs(ctx, models, q_nom, jpl, knees),
+                joint_sign=tuple(s for mdl in models for s in mdl.joint_sign),
+                joint_offset=tuple(o for mdl in models for o in mdl.joint_offset))
 
 
 def _log_loading(ctx: Ctx, path: Path, robot: Robot) -> None:
